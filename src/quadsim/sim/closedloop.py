@@ -24,8 +24,11 @@ from quadsim.control.layout import CS_SAT
 from quadsim.integrate.fixed import rk_step, rk_step_effects
 from quadsim.model.dynamics import body_wrench
 from quadsim.integrate.status import RunStatus
+from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.model.rotation import quat_from_euler, quat_multiply
 from quadsim.model.state import AttitudeModel
+from quadsim.sim.openloop import plant_rot
+from quadsim.sim.setup import ClosedLoopSetup
 from quadsim.traj.flat import NREF, REF_YAW, reference_eval
 
 _QUAT = int(AttitudeModel.QUATERNION)
@@ -287,3 +290,45 @@ def fly_python(controller, model: AttitudeModel, tableau, t_grid: np.ndarray, n_
         if status != _COMPLETED:
             return RunStatus(status), i, X, REF, OMEGA, SAT, c
     return RunStatus.COMPLETED, n, X, REF, OMEGA, SAT, c
+
+
+def run_setup(setup: ClosedLoopSetup, integrator: str = "rk4", controller=None):
+    """Run a built setup: compiled kernel, or the Python loop when ``controller`` is given.
+
+    Returns ``(status, i_last, X, REF, OMEGA, SAT)`` (NED; rows up to ``i_last`` valid). With motor
+    dynamics ``X`` has the rotor speeds after the rigid-body states and ``OMEGA`` holds them.
+    """
+    return run_setup_commands(setup, integrator, controller)[:6]
+
+
+def run_setup_commands(setup: ClosedLoopSetup, integrator: str = "rk4", controller=None):
+    """:func:`run_setup` plus the commanded rotor speeds (n + 1, N) [rad/s] as a seventh item."""
+    tab = FIXED_STEP[integrator]
+    s = setup
+    w2_min, w2_max = np.ascontiguousarray(s.omega_min ** 2), np.ascontiguousarray(s.omega_max ** 2)
+    mixer_plant = np.ascontiguousarray(s.plant.rotors.mixer)
+    special = s.effects.on or s.mocap.shape[0] > 0
+    if controller is not None:
+        if special:
+            raise ValueError("a Python controller flies the papers' plant only")
+        status, last, X, REF, OMEGA, SAT, _ = fly_python(controller, s.model, tab, s.t_grid, s.n_sub, s.x0,
+                                                          s.plant.pvec, mixer_plant, s.reference, s.alloc_scheme,
+                                                          s.P_alloc, w2_min, w2_max)
+        return status, last, X, REF, OMEGA, SAT, OMEGA
+    n = len(s.t_grid) - 1
+    N = s.P_alloc.shape[0]
+    X = np.empty((n + 1, len(s.x0)))
+    REF = np.empty((n + 1, 4))
+    OMEGA = np.empty((n + 1, N))
+    SAT = np.empty(n + 1)
+    c = s.controller
+    args = (int(s.model), tab.a, tab.b, tab.c, s.t_grid, s.n_sub, s.x0, s.plant.pvec, mixer_plant, int(c.kind),
+            c.vector, int(s.reference.kind), s.reference.params, s.alloc_scheme, s.P_alloc, w2_min, w2_max, c.init(),
+            X, REF, OMEGA, SAT)
+    if not special:
+        code, last = fly_closed_kernel(*args)
+        return RunStatus(code), last, X, REF, OMEGA, SAT, OMEGA
+    WCMD = np.empty((n + 1, N)) if s.effects.motor_states else OMEGA
+    code, last = fly_closed_effects_kernel(*args, s.effects.on, plant_rot(s.plant), s.effects.arrays(),
+                                           s.effects.motor_states, WCMD, np.ascontiguousarray(s.mocap), s.mocap_every)
+    return RunStatus(code), last, X, REF, OMEGA, SAT, WCMD

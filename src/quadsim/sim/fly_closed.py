@@ -45,7 +45,8 @@ from quadsim.model.params import VehicleParams
 from quadsim.model.rotor import RotorSet
 from quadsim.model.state import AttitudeModel
 from quadsim.model.effects import EP_W_MAX, EP_W_MIN, Effects
-from quadsim.sim.closedloop import ALLOC_CLIP, ALLOC_PRIORITIZED, fly_closed_effects_kernel, fly_closed_kernel, fly_python
+from quadsim.sim.closedloop import ALLOC_CLIP, ALLOC_PRIORITIZED, run_setup, run_setup_commands  # noqa: F401
+from quadsim.sim.setup import ClosedLoopSetup
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.metrics import REF_COLUMNS, check_limits, evaluate
 from quadsim.sim.result import SimResult, column_names, column_units
@@ -75,28 +76,6 @@ def load_closed_loop(source: str | Path | dict[str, Any], overrides: list[str] |
 
 # ----------------------------------------------------------------------------------------------
 # Building
-
-
-@dataclass(frozen=True, kw_only=True)
-class ClosedLoopSetup:
-    """Everything a closed-loop run needs, built once (NED/FRD, SI)."""
-
-    plant: VehicleParams  # what is simulated (efficiency applied)
-    nominal: VehicleParams  # what the controller believes
-    controller: BuiltinController
-    reference: Reference
-    omega_min: np.ndarray = field(repr=False)  # rad/s, (N,)
-    omega_max: np.ndarray = field(repr=False)  # rad/s, (N,)
-    omega_hover: float  # rad/s, nominal
-    P_alloc: np.ndarray = field(repr=False)  # (N, 4) inverse of the nominal mixer
-    alloc_scheme: int
-    model: AttitudeModel
-    x0: np.ndarray = field(repr=False)
-    t_grid: np.ndarray = field(repr=False)
-    n_sub: int
-    effects: Effects = field(default_factory=Effects.off, repr=False)  # optional physics of the plant
-    mocap: np.ndarray = field(default_factory=lambda: np.zeros((0, 6)), repr=False)  # feed_controller noise
-    mocap_every: int = 1  # physics steps per mocap sample
 
 
 def _nominal(params: VehicleParams, spec: ClosedLoopSpec) -> VehicleParams:
@@ -235,51 +214,6 @@ def mocap_noise(scenario: Scenario, n: int) -> tuple[np.ndarray, np.ndarray]:
 # Running
 
 
-def run_setup(setup: ClosedLoopSetup, integrator: str = "rk4", controller=None):
-    """Run a built setup: compiled kernel, or the Python loop when ``controller`` is given.
-
-    Returns ``(status, i_last, X, REF, OMEGA, SAT)`` (NED; rows up to ``i_last`` valid). With motor
-    dynamics ``X`` has the rotor speeds after the rigid-body states and ``OMEGA`` holds them.
-    """
-    return run_setup_commands(setup, integrator, controller)[:6]
-
-
-def run_setup_commands(setup: ClosedLoopSetup, integrator: str = "rk4", controller=None):
-    """:func:`run_setup` plus the commanded rotor speeds (n + 1, N) [rad/s] as a seventh item."""
-    tab = FIXED_STEP[integrator]
-    s = setup
-    w2_min, w2_max = np.ascontiguousarray(s.omega_min ** 2), np.ascontiguousarray(s.omega_max ** 2)
-    mixer_plant = np.ascontiguousarray(s.plant.rotors.mixer)
-    special = s.effects.on or s.mocap.shape[0] > 0
-    if controller is not None:
-        if special:
-            raise ScenarioError("controller", "a Python controller flies the papers' plant only: remove the optional "
-                                              "physics tables (" + ", ".join(s.effects.labels or ("sensors",)) + ")")
-        status, last, X, REF, OMEGA, SAT, _ = fly_python(controller, s.model, tab, s.t_grid, s.n_sub, s.x0,
-                                                          s.plant.pvec, mixer_plant, s.reference, s.alloc_scheme,
-                                                          s.P_alloc, w2_min, w2_max)
-        return status, last, X, REF, OMEGA, SAT, OMEGA
-    n = len(s.t_grid) - 1
-    N = s.P_alloc.shape[0]
-    X = np.empty((n + 1, len(s.x0)))
-    REF = np.empty((n + 1, 4))
-    OMEGA = np.empty((n + 1, N))
-    SAT = np.empty(n + 1)
-    c = s.controller
-    args = (int(s.model), tab.a, tab.b, tab.c, s.t_grid, s.n_sub, s.x0, s.plant.pvec, mixer_plant, int(c.kind),
-            c.vector, int(s.reference.kind), s.reference.params, s.alloc_scheme, s.P_alloc, w2_min, w2_max, c.init(),
-            X, REF, OMEGA, SAT)
-    if not special:
-        code, last = fly_closed_kernel(*args)
-        return RunStatus(code), last, X, REF, OMEGA, SAT, OMEGA
-    from quadsim.sim.openloop import plant_rot
-
-    WCMD = np.empty((n + 1, N)) if s.effects.motor_states else OMEGA
-    code, last = fly_closed_effects_kernel(*args, s.effects.on, plant_rot(s.plant), s.effects.arrays(),
-                                           s.effects.motor_states, WCMD, np.ascontiguousarray(s.mocap), s.mocap_every)
-    return RunStatus(code), last, X, REF, OMEGA, SAT, WCMD
-
-
 def simulate_closed_loop(source: str | Path | dict[str, Any] | Scenario, spec: ClosedLoopSpec | None = None,
                          controller=None, overrides: list[str] | tuple[str, ...] = (),
                          folder: Path | None = None) -> SimResult:
@@ -321,6 +255,9 @@ def simulate_closed_loop(source: str | Path | dict[str, Any] | Scenario, spec: C
     setup = build_closed_loop(scenario, spec, folder)
     if controller is not None and abs(controller.rate_hz - spec.controller.rate_hz) > 0:
         setup = dataclasses.replace(setup, n_sub=_n_sub(controller.rate_hz, scenario.simulation.dt))
+    if controller is not None and (setup.effects.on or setup.mocap.shape[0] > 0):
+        raise ScenarioError("controller", "a Python controller flies the papers' plant only: remove the optional "
+                                          "physics tables (" + ", ".join(setup.effects.labels or ("sensors",)) + ")")
     sim = scenario.simulation
     start = time.perf_counter()
     status, last, X, REF, OMEGA, SAT, WCMD = run_setup_commands(setup, sim.integrator, controller)
