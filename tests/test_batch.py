@@ -7,7 +7,7 @@ import pytest
 
 import quadsim
 from quadsim.integrate.status import RunStatus
-from quadsim.sim.batch import simulate_batch
+from quadsim.run import simulate_batch
 
 # The batch kernel does each vehicle's arithmetic in the single-vehicle order (vectorised across
 # vehicles, no reassociation), with the same step lengths and the same compiled mixer product:

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import quadsim
-from quadsim.sim.closed_batch import simulate_closed_batch
+from quadsim.run import simulate_closed_batch
 
 BATCH_EQUALS_SINGLE = 1e-12  # relative: the same compiled kernel per vehicle
 

@@ -72,7 +72,7 @@ def test_python_api_matches_cli_output(medke6):
 
 def test_save_from_python(tmp_path):
     res = quadsim.simulate("free-fall")
-    res.save(tmp_path / "ff", figures=False)
+    quadsim.write_results(res, tmp_path / "ff")
     assert sorted(p.name for p in (tmp_path / "ff").iterdir()) == ["summary.json", "trajectory.csv", "trajectory.parquet"]
 
 

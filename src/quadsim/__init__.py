@@ -5,7 +5,9 @@ Public API::
     import quadsim
     scenario = quadsim.load_scenario("medke-6")          # a built-in name or a TOML path
     result = quadsim.simulate(scenario)                  # a typed SimResult
-    result["x"], result.to_pandas(), result.save("out/medke-6")
+    result["x"], result.to_pandas()
+    quadsim.write_results(result, "out/medke-6")         # trajectory, summary (figures: quadsim.viz)
+    again = quadsim.read_results("out/medke-6")          # the same SimResult back from the files
 
 Names are imported on first use, so that ``import quadsim`` (and every CLI start) stays cheap.
 """
@@ -17,16 +19,41 @@ from typing import Any
 
 from quadsim._version import __version__
 
+#: Public name -> (module, attribute): the documented workflows, so docs never name internal files.
 _EXPORTS = {
-    "RunStatus": "quadsim.integrate.status",
-    "Scenario": "quadsim.io.scenario",
-    "ScenarioError": "quadsim.io.errors",
-    "builtin_names": "quadsim.io.scenario",
-    "load_scenario": "quadsim.io.scenario",
-    "simulate": "quadsim.run",
-    "simulate_batch": "quadsim.sim.batch",
-    "BatchResult": "quadsim.sim.batch",
-    "SimResult": "quadsim.sim.result",
+    # scenarios
+    "Scenario": ("quadsim.io.scenario", "Scenario"),
+    "ScenarioError": ("quadsim.io.errors", "ScenarioError"),
+    "builtin_names": ("quadsim.io.scenario", "builtin_names"),
+    "load_scenario": ("quadsim.io.scenario", "load_scenario"),
+    # assembling and flying
+    "Setup": ("quadsim.sim.setup", "Setup"),
+    "assemble": ("quadsim.assemble", "assemble"),
+    "vehicle_params": ("quadsim.assemble.plant", "build_params"),
+    "fly": ("quadsim.sim.fly", "fly"),
+    "simulate": ("quadsim.run", "simulate"),
+    "simulate_batch": ("quadsim.run", "simulate_batch"),
+    "simulate_closed_batch": ("quadsim.run", "simulate_closed_batch"),
+    # results
+    "RunStatus": ("quadsim.integrate.status", "RunStatus"),
+    "SimResult": ("quadsim.sim.result", "SimResult"),
+    "BatchResult": ("quadsim.sim.batch", "BatchResult"),
+    "ClosedBatchResult": ("quadsim.sim.closed_batch", "ClosedBatchResult"),
+    "closed_loop_violations": ("quadsim.sim.metrics", "closed_loop_violations"),
+    "read_results": ("quadsim.io.results", "read_results"),
+    "write_results": ("quadsim.io.results", "write_results"),
+    # control
+    "Controller": ("quadsim.control", "Controller"),
+    "BuiltinController": ("quadsim.control", "BuiltinController"),
+    # analysis
+    "TrimCondition": ("quadsim.analysis.trim", "TrimCondition"),
+    "OperatingPoint": ("quadsim.analysis.trim", "OperatingPoint"),
+    "trim": ("quadsim.analysis.trim", "trim"),
+    "hover": ("quadsim.analysis.trim", "hover"),
+    "LinearModel": ("quadsim.analysis.linearize", "LinearModel"),
+    "linearize": ("quadsim.analysis.linearize", "linearize"),
+    "TransferFunction": ("quadsim.analysis.transfer", "TransferFunction"),
+    "transfer_function": ("quadsim.analysis.transfer", "transfer_function"),
 }
 
 __all__ = ["__version__", *sorted(_EXPORTS)]
@@ -34,7 +61,8 @@ __all__ = ["__version__", *sorted(_EXPORTS)]
 
 def __getattr__(name: str) -> Any:
     if name in _EXPORTS:
-        value = getattr(importlib.import_module(_EXPORTS[name]), name)
+        module, attr = _EXPORTS[name]
+        value = getattr(importlib.import_module(module), attr)
         globals()[name] = value
         return value
     raise AttributeError(f"module 'quadsim' has no attribute {name!r}")

@@ -45,7 +45,7 @@ class Row:
 
 def _hover_arrays(n: int):
     import quadsim
-    from quadsim.io.build import build_command, build_params, initial_state
+    from quadsim.assemble.plant import build_command, build_params, initial_state
     from quadsim.model.state import AttitudeModel
 
     s = quadsim.load_scenario("p000-hover")
@@ -95,10 +95,11 @@ CLOSED_LOOP_SCENARIO = {"pid": "figure8-pid", "geometric": "figure8-geometric"}
 def case_closed_loop(kind: str, n: int, steps: int, repeats: int) -> tuple[float, str]:
     import quadsim
     from quadsim.sim.closed_batch import pack_setups, run_packed
-    from quadsim.sim.fly_closed import build_closed_loop, run_setup
+    from quadsim.assemble import assemble
+    from quadsim.sim.closedloop import run_setup
 
     scenario = quadsim.load_scenario(CLOSED_LOOP_SCENARIO[kind], [f"simulation.duration={steps * 1e-3!r}"])
-    setup = build_closed_loop(scenario, scenario.closed_loop_spec())
+    setup = assemble(scenario)
     if n == 1:
         return _time(lambda: run_setup(setup), repeats), f"{CLOSED_LOOP_SCENARIO[kind]}, compiled kernel, full log"
     arrays = pack_setups([setup])

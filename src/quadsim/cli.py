@@ -100,7 +100,11 @@ def _fly(args) -> int:
         print(f"quadsim: error: {exc}", file=sys.stderr)
         return EXIT_INPUT
     try:
-        write_results(result, out, figures=not args.no_figures, figure_format=args.figures)
+        write_results(result, out)
+        if not args.no_figures:
+            from quadsim.viz.plots import write_figures
+
+            write_figures(result, out / "figures", fmt=args.figures)
         if args.report:
             from quadsim.viz.commands import after_fly
 

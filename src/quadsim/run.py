@@ -1,29 +1,31 @@
-"""Fly a scenario: build the model objects, integrate, return a typed :class:`SimResult`."""
+"""The documented workflows: a scenario in, a typed result out.
+
+:func:`simulate` loads (if needed) and validates a scenario once, assembles it
+(:func:`quadsim.assemble.assemble`) and flies it (:func:`quadsim.sim.fly.fly`);
+:func:`simulate_batch` and :func:`simulate_closed_batch` do the same for N scenarios through the
+batch kernels.
+"""
 
 from __future__ import annotations
 
-import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from quadsim._version import __version__
-from quadsim.io.build import build_command, build_effects, build_params, initial_state, time_grid
+from quadsim.assemble import assemble, with_user_controller
+from quadsim.integrate.tableau import FIXED_STEP
+from quadsim.io.errors import ScenarioError
 from quadsim.io.scenario import Scenario, load_scenario
-from quadsim.model.frames import Frame
-from quadsim.model.inputs import rotor_speeds_at
-from quadsim.model.state import AttitudeModel
-from quadsim.sim.columns import trajectory_table
-from quadsim.sim.events import run_events
-from quadsim.sim.sensors import sample_sensors
-from quadsim.sim.openloop import simulate_open_loop
-from quadsim.sim.result import SimResult, column_names, column_units
+from quadsim.sim.batch import BatchResult, fly_batch
+from quadsim.sim.closed_batch import ClosedBatchResult, fly_closed_setups
+from quadsim.sim.fly import fly
+from quadsim.sim.result import SimResult
+
+__all__ = ["simulate", "simulate_batch", "simulate_closed_batch"]
 
 
-def simulate(scenario: Scenario | str | Path | dict[str, Any],
-             progress: Callable[[float], None] | None = None) -> SimResult:
+def simulate(scenario: Scenario | str | Path | dict[str, Any], progress: Callable[[float], None] | None = None,
+             controller=None, overrides: Sequence[str] = (), folder: Path | None = None) -> SimResult:
     """Simulate a scenario: open loop (``[input]``) or closed loop (``[controller]``, ``[reference]``).
 
     Parameters
@@ -32,47 +34,108 @@ def simulate(scenario: Scenario | str | Path | dict[str, Any],
         A validated :class:`Scenario`, a TOML path, a built-in name, or raw scenario data.
     progress : callable, optional
         Called with the simulated time [s] as the run advances.
+    controller : Controller, optional
+        A Python controller (:class:`quadsim.control.Controller`) flown instead of the scenario's
+        built-in one (closed-loop scenarios; the papers' plant; slower than the compiled loop).
+    overrides : sequence of str
+        ``key.path=value`` overrides (not with a Scenario, which is already resolved).
+    folder : Path, optional
+        Folder for relative CSV reference paths (default: the scenario file's folder).
 
     Returns
     -------
     SimResult
         The trajectory in the scenario's frame, with status (``completed``, ``diverged`` or
-        ``singular``) and provenance; closed-loop runs add the reference columns and ``metrics``
-        (see :func:`quadsim.sim.fly_closed.simulate_closed_loop`).
-    """
-    if not isinstance(scenario, Scenario):
-        scenario = load_scenario(scenario)
-    if scenario.closed_loop:
-        from quadsim.sim.fly_closed import simulate_closed_loop
+        ``singular``) and provenance; closed-loop runs add the reference columns
+        ``x_ref, y_ref, z_ref, yaw_ref`` and ``metrics`` (:func:`quadsim.sim.metrics.evaluate`,
+        plus ``limits_violated``).
 
-        return simulate_closed_loop(scenario)
-    sim = scenario.simulation
-    model = AttitudeModel.QUATERNION if sim.attitude_model == "quaternion" else AttitudeModel.EULER
-    params = build_params(scenario)
-    command = build_command(scenario, params)
-    x0 = initial_state(scenario, model)
-    t_grid = time_grid(sim.duration, sim.dt)
-    effects = build_effects(scenario, params)
-    start = time.perf_counter()
-    status, X, reason = simulate_open_loop(params, x0, model, command, t_grid, sim.integrator,
-                                           sim.rtol, sim.atol, progress, effects)
-    wall = time.perf_counter() - start
-    t = t_grid[: len(X)]
-    nx = len(x0)
-    if effects.motor_states:
-        omega = np.ascontiguousarray(X[:, nx:])
+    Raises
+    ------
+    ScenarioError
+        Bad input, naming the key and the reason.
+    """
+    if isinstance(scenario, Scenario):
+        if overrides:
+            raise ValueError("overrides apply to a scenario source, not to a loaded Scenario")
     else:
-        omega = rotor_speeds_at(command, params.rotors.k_F, t)
-    table = trajectory_table(t, X[:, :nx], model, omega, Frame(sim.frame))
-    n = params.rotors.n
-    events = run_events(scenario, t, X, model) if effects.on else ()
-    sensors = {}
-    if scenario.sensors is not None:
-        cmd = (command.times, command.values, int(command.kind))
-        sensors = sample_sensors(scenario, params, effects, model, t, X, lambda i: cmd)
-    return SimResult(
-        data=table, columns=column_names(n), units=column_units(n), status=status, reason=reason,
-        frame=sim.frame, attitude_model=sim.attitude_model, integrator=sim.integrator, dt=sim.dt,
-        duration=sim.duration, steps=len(X) - 1, wall_time_s=wall, scenario=scenario.to_dict(),
-        scenario_hash=scenario.hash(), version=__version__, events=events, sensors=sensors,
-    )
+        scenario = load_scenario(scenario, list(overrides))
+    setup = assemble(scenario, folder)
+    if controller is not None:
+        setup = with_user_controller(setup, controller)
+    return fly(setup, progress, controller)
+
+
+def _same(scenarios: Sequence[Scenario], keys: tuple[str, ...]) -> None:
+    if not scenarios:
+        raise ScenarioError("scenarios", "the batch is empty")
+    first = scenarios[0].simulation
+    for j, s in enumerate(scenarios):
+        for k in keys:
+            if getattr(s.simulation, k) != getattr(first, k):
+                raise ScenarioError(f"scenarios[{j}].simulation.{k}",
+                                    f"differs from the first scenario's ({getattr(first, k)!r})")
+        if s.n_rotors != scenarios[0].n_rotors:
+            raise ScenarioError(f"scenarios[{j}].vehicle", "a batch needs the same number of rotors in every vehicle")
+    if first.integrator not in FIXED_STEP:
+        raise ScenarioError("simulation.integrator", f"a batch runs fixed-step integrators only ({', '.join(FIXED_STEP)})")
+
+
+def simulate_batch(scenarios: Sequence[Scenario], log_every: int = 0) -> BatchResult:
+    """Simulate N open-loop scenarios as one batch (:func:`quadsim.sim.batch.fly_batch`).
+
+    All scenarios must share the rotor count, ``duration``, ``dt``, the fixed-step ``integrator``,
+    the ``attitude_model`` and the ``frame``, and have a constant rotor command (``rotor_speeds``
+    or ``rotor_thrusts`` as one row, or ``hover = true``); everything else may differ.
+
+    Parameters
+    ----------
+    scenarios : sequence of Scenario
+        The runs.
+    log_every : int
+        Keep every ``log_every``-th state (0: final states only).
+    """
+    _same(scenarios, ("duration", "dt", "integrator", "attitude_model", "frame"))
+    setups = []
+    for j, s in enumerate(scenarios):
+        if s.effects:  # the SoA batch kernel integrates the papers' plant only (docs/physics.md)
+            raise ScenarioError(f"scenarios[{j}]", "the open-loop batch does not support the optional physics "
+                                                  f"({', '.join(s.effects)}); use quadsim.simulate per scenario")
+        if s.closed_loop:
+            raise ScenarioError(f"scenarios[{j}]", "is closed loop; use quadsim.simulate_closed_batch")
+        setup = assemble(s)
+        if setup.command.times.shape[0] != 1:
+            raise ScenarioError(f"scenarios[{j}].input", "a batch needs a constant rotor command (one row)")
+        setups.append(setup)
+    return fly_batch(setups, log_every)
+
+
+def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
+    """Simulate N closed-loop scenarios as one batch (:func:`quadsim.sim.closed_batch.fly_closed_setups`).
+
+    They must share the grid (``duration``, ``dt``), ``integrator``, ``attitude_model``, ``frame``,
+    the controller type and rate, the reference type (and its packed size), the allocation scheme
+    and the rotor count; gains, vehicles, references and initial states may differ.
+    """
+    if not scenarios:
+        raise ScenarioError("scenarios", "the batch is empty")
+    for j, s in enumerate(scenarios):
+        if not s.closed_loop:
+            raise ScenarioError(f"scenarios[{j}]", "is open loop; use quadsim.simulate_batch")
+    setups = [assemble(s) for s in scenarios]
+    for j, s in enumerate(setups):  # the batch kernel flies the papers' plant only (docs/physics.md)
+        if s.effects.on or s.control.mocap.shape[0]:
+            raise ScenarioError(f"scenarios[{j}]", "a closed-loop batch does not support the optional physics "
+                                                  f"({', '.join(s.effects.labels or ('sensors',))}); run it singly")
+    s0, c0 = setups[0], setups[0].control
+    for j, s in enumerate(setups):
+        c = s.control
+        same = (s.model == s0.model and c.controller.kind == c0.controller.kind and c.n_sub == c0.n_sub
+                and c.reference.kind == c0.reference.kind and c.reference.params.shape == c0.reference.params.shape
+                and c.alloc_scheme == c0.alloc_scheme and c.P_alloc.shape == c0.P_alloc.shape
+                and s.t_grid.shape == s0.t_grid.shape and (s.t_grid == s0.t_grid).all()
+                and s.integrator == s0.integrator and s.frame == s0.frame)
+        if not same:
+            raise ScenarioError(f"scenarios[{j}]", "a closed-loop batch needs the same grid, integrator, frame, "
+                                                  "controller type and rate, reference type and rotor count")
+    return fly_closed_setups(setups)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from quadsim.io.build import build_params
+from quadsim.assemble.plant import build_params
 from quadsim.io.scenario import load_scenario
 
 

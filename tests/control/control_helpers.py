@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 from quadsim.control.allocation import allocation_matrices
 from quadsim.integrate.tableau import RK4
-from quadsim.io.build import build_params, time_grid
+from quadsim.assemble.plant import build_params, time_grid
 from quadsim.io.control_spec import PRESET_ROTOR_SPEED_MAX
 from quadsim.io.scenario import load_scenario
 from quadsim.sim.closedloop import ALLOC_PRIORITIZED, fly_closed_kernel

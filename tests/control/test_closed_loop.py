@@ -8,8 +8,9 @@ import pytest
 import quadsim
 
 from quadsim.io.errors import ScenarioError
-from quadsim.sim.fly_closed import (closed_loop_violations, compare_controllers,
-                                    simulate_closed_loop)
+from quadsim.run import simulate as simulate_closed_loop
+from quadsim.sim.metrics import closed_loop_violations
+from quadsim.viz.compare import compare_controllers
 from quadsim.traj import setpoint
 
 from control_helpers import OMEGA_MAX, fly
@@ -73,11 +74,9 @@ def test_python_loop_equals_kernel(controllers_cf):
 
 
 def _builtin(name):
-    from quadsim.sim.fly_closed import build_closed_loop, load_closed_loop
+    from quadsim.assemble import assemble
 
-    scenario, spec = load_closed_loop(name)
-    folder = None
-    return build_closed_loop(scenario, spec, folder).controller
+    return assemble(quadsim.load_scenario(name)).control.controller
 
 
 def test_step_metrics_present():

@@ -10,7 +10,7 @@ import pytest
 from control_helpers import OMEGA_MAX, fly, vehicle
 from quadsim.control import make_controller
 from quadsim.model.rotation import quat_from_euler
-from quadsim.sim.fly_closed import simulate_closed_loop
+from quadsim.run import simulate as simulate_closed_loop
 from quadsim.traj import setpoint
 
 #: Converged: attitude within this angle of the goal [deg] after the run.

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from quadsim.sim.metrics import check_limits, step_response
-from quadsim.sim.fly_closed import simulate_closed_loop
+from quadsim.run import simulate as simulate_closed_loop
 
 DOC = Path(__file__).resolve().parents[2] / "docs" / "control.md"
 #: The example has no rate feed-forward: a few millimetres on the 1 m/s figure-8.

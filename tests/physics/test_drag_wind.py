@@ -59,7 +59,7 @@ def test_hover_with_drag_drifts_with_the_wind():
 
 def test_wind_steps_and_one_minus_cosine_gusts():
     s = quadsim.load_scenario("wind-gust-geometric")
-    from quadsim.io.build import build_effects, build_params
+    from quadsim.assemble.plant import build_effects, build_params
 
     fx = build_effects(s, build_params(s))
     w = lambda t: np.array(wind_at(t, fx.EP, fx.WIND_EV, fx.TURB))  # noqa: E731
@@ -115,7 +115,7 @@ def test_turbulence_series_rotates_u_with_the_mean_wind():
 def test_constant_wind_is_in_the_scenario_frame():
     s = quadsim.load_scenario(scenario(wind={"velocity": [1.0, 2.0, 0.5]}, simulation={"frame": "ENU"},
                                        initial={"position": [0, 0, 10.0]}))
-    from quadsim.io.build import build_effects, build_params
+    from quadsim.assemble.plant import build_effects, build_params
 
     fx = build_effects(s, build_params(s))
     np.testing.assert_allclose(fx.EP[EP_WIND], [2.0, 1.0, -0.5])  # ENU -> NED

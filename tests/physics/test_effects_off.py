@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import quadsim
-from quadsim.io.build import build_command, build_params, initial_state, time_grid
+from quadsim.assemble.plant import build_command, build_params, initial_state, time_grid
 from quadsim.model.effects import Effects
 from quadsim.model.state import AttitudeModel
 from quadsim.sim.openloop import simulate_open_loop
@@ -84,7 +84,7 @@ def test_batch_kernels_refuse_effects_with_a_clear_error():
     s = quadsim.load_scenario("payload-drop")
     with pytest.raises(quadsim.ScenarioError, match="optional physics"):
         quadsim.simulate_batch([s])
-    from quadsim.sim.closed_batch import simulate_closed_batch
+    from quadsim.run import simulate_closed_batch
 
     with pytest.raises(quadsim.ScenarioError, match="optional physics"):
         simulate_closed_batch([quadsim.load_scenario("payload-drop-geometric")])

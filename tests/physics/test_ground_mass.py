@@ -48,7 +48,7 @@ def test_crash_records_the_impact_speed_of_the_free_fall():
 
 def test_events_are_written_to_summary_json(tmp_path):
     res = quadsim.simulate("ground-takeoff-landing")
-    res.save(tmp_path, figures=False)
+    quadsim.write_results(res, tmp_path)
     summary = json.loads((tmp_path / "summary.json").read_text())
     assert [e["type"] for e in summary["events"]] == ["takeoff", "landing"]
     assert "events" not in quadsim.simulate("p000-hover").summary()

@@ -85,7 +85,7 @@ def test_rotor_acceleration_torque_from_the_command_slope():
 
 def test_gyroscopic_torque_matches_spec_5_4():
     """J w dot gains J_r Omega_r (q, -p, 0): check the right-hand side at a state with p, q != 0."""
-    from quadsim.io.build import build_command, build_effects, build_params
+    from quadsim.assemble.plant import build_command, build_effects, build_params
     from quadsim.model.dynamics import effects_rhs
     from quadsim.sim.openloop import plant_rot
 

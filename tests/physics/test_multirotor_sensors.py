@@ -74,7 +74,7 @@ def test_hexacopter_hover_speed_is_the_pseudo_inverse_solution():
 def test_tilted_hex_is_an_effects_scenario_and_its_lateral_forces_cancel():
     s = quadsim.load_scenario("tilted-hex-hover")
     assert s.effects == ("tilted rotors",)
-    from quadsim.io.build import build_params
+    from quadsim.assemble.plant import build_params
 
     E = build_params(s).rotors.effectiveness
     assert np.abs(E[0:2].sum(axis=1)).max() < 1e-15 * np.abs(E[0:2]).max()
@@ -139,7 +139,7 @@ def test_sensors_are_seeded_and_written_to_their_own_csv(tmp_path):
     c = quadsim.simulate(quadsim.load_scenario("imu-rest", ["seed=2"]))
     assert not np.array_equal(a.sensors["imu"].data, c.sensors["imu"].data)
     np.testing.assert_array_equal(a.data, c.data)  # the sensors do not change the flight
-    a.save(tmp_path, figures=False)
+    quadsim.write_results(a, tmp_path)
     head = (tmp_path / "sensors.csv").read_text().splitlines()
     assert head[0] == "t,acc_x,acc_y,acc_z,gyro_x,gyro_y,gyro_z" and len(head) == 1002
     mocap = np.loadtxt(tmp_path / "sensors_mocap.csv", delimiter=",", skiprows=1)

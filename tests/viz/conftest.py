@@ -46,7 +46,7 @@ def _fly(name: str, out: Path) -> Path:
     from quadsim.io.scenario import load_scenario
     from quadsim.run import simulate
 
-    write_results(simulate(load_scenario(name)), out, figures=False)
+    write_results(simulate(load_scenario(name)), out)
     return out
 
 

@@ -126,6 +126,9 @@ def test_fly_options_and_after_fly(tmp_path):
     with pytest.raises(SystemExit):
         parser.parse_args(["--figures", "jpg"])
     result = simulate(load_scenario("medke-2"))
-    write_results(result, tmp_path, figure_format=args.figures)
+    write_results(result, tmp_path)
+    from quadsim.viz.plots import write_figures
+
+    write_figures(result, tmp_path / "figures", fmt=args.figures)
     path = after_fly(result, tmp_path)
     assert path == tmp_path / "report.html" and (tmp_path / "figures" / "position.svg").is_file()

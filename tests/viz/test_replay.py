@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 from quadsim.viz.replay import MAX_SAMPLES, ReplayServer, export_replay, replay_payload
-from quadsim.viz.rundata import load_run
+from quadsim.io.results import read_results as load_run
 
 # Positions are sent with 7 significant digits; the page interpolates linearly between samples.
 POS_TOL = 1e-5  # m, for a run sent at full resolution

@@ -1,4 +1,4 @@
-"""Reading run folders and vehicle geometry for the views."""
+"""Reading run folders back as results, and vehicle geometry for the views."""
 
 from __future__ import annotations
 
@@ -7,7 +7,8 @@ import shutil
 import numpy as np
 import pytest
 
-from quadsim.viz.rundata import RunData, RunFileError, load_run, vehicle_geometry, wrap_pi
+from quadsim.io.results import RunFileError, read_results as load_run
+from quadsim.viz.geometry import vehicle_geometry, wrap_pi
 
 
 def test_load_run_reads_the_folder_contract(medke6):
@@ -34,7 +35,7 @@ def test_from_result_matches_the_folder(medke6):
     from quadsim.io.scenario import load_scenario
     from quadsim.run import simulate
 
-    mem = RunData.from_result(simulate(load_scenario("medke-6")))
+    mem = simulate(load_scenario("medke-6"))
     disk = load_run(medke6)
     assert mem.columns == disk.columns and mem.frame == disk.frame
     np.testing.assert_array_equal(mem.data, disk.data)
@@ -47,8 +48,8 @@ def test_from_result_matches_the_folder(medke6):
     ("medke-6", ["vehicle.spin=[-1, 1, -1, 1]"]),      # spin override
 ])
 def test_geometry_is_the_models_geometry(scenario, overrides):
-    """vehicle_geometry (run body axes) mapped to FRD equals io.build.build_rotors."""
-    from quadsim.io.build import build_rotors
+    """vehicle_geometry (run body axes) mapped to FRD equals io.vehicle.build_rotors."""
+    from quadsim.io.vehicle import build_rotors
     from quadsim.model.frames import Frame, body_vectors
     from quadsim.io.scenario import load_scenario
 
@@ -92,3 +93,21 @@ def test_bad_folders_raise_one_line_errors(tmp_path, medke6):
 def test_wrap_pi():
     np.testing.assert_allclose(wrap_pi(np.array([0.0, 3 * np.pi / 2, -np.pi, np.pi, 7.0])),
                                [0.0, -np.pi / 2, np.pi, np.pi, 7.0 - 2 * np.pi])
+
+
+@pytest.mark.parametrize("name", ["payload-drop", "imu-rest", "figure8-geometric"])
+def test_a_result_written_and_read_back_is_the_same_result(tmp_path, name):
+    """write_results then read_results: the same columns, rows, metrics, events, sensors and summary."""
+    import quadsim
+
+    res = quadsim.simulate(name)
+    quadsim.write_results(res, tmp_path)
+    back = quadsim.read_results(tmp_path)
+    assert back.columns == res.columns and back.units == res.units and back.status is res.status
+    np.testing.assert_array_equal(back.data, res.data)
+    assert back.metrics == res.metrics and back.events == res.events and back.violations == res.violations
+    assert sorted(back.sensors) == sorted(res.sensors)
+    for k, table in res.sensors.items():
+        assert back.sensors[k].columns == table.columns
+        np.testing.assert_array_equal(back.sensors[k].data, table.data)
+    assert back.summary() == res.summary() and back.folder == tmp_path

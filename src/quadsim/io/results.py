@@ -1,4 +1,10 @@
-"""Result files: trajectory.csv, trajectory.parquet, summary.json, figures/.
+"""Result files: write a :class:`~quadsim.sim.result.SimResult` into a run folder, and read it back.
+
+Files: trajectory.csv, trajectory.parquet, sensors.csv / sensors_mocap.csv, summary.json (the
+figures/ folder is the visualisation layer's). Columns of a run folder: ``t, x, y, z, vx, vy, vz,
+u, v, w, roll, pitch, yaw, qw, qx, qy, qz, p, q, r, omega_1 .. omega_N`` in the run's frame
+(``summary["frame"]``), SI units; a closed-loop run adds ``x_ref, y_ref, z_ref, yaw_ref`` and
+``summary["metrics"]``.
 
 Each file is written to a temporary name beside its target and renamed into place, so an
 interrupted write never leaves a half-written file under its final name.
@@ -7,13 +13,23 @@ interrupted write never leaves a half-written file under its final name.
 from __future__ import annotations
 
 import json
+import math
 import os
 import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from quadsim.sim.result import COLUMN_DOC, SimResult
+from quadsim.integrate.status import RunStatus
+from quadsim.sim.fly import REF_UNITS
+from quadsim.sim.result import COLUMN_DOC, STATE_COLUMNS, SensorTable, SimResult
+from quadsim.sim.sensors import IMU_UNITS, MOCAP_UNITS
+
+#: Columns every run folder has before its rotor speeds.
+REQUIRED_COLUMNS = tuple(c for c, _ in STATE_COLUMNS if c not in ("u", "v", "w"))
+#: Sensor table name -> file name, and the units of their columns.
+SENSOR_FILES = {"imu": "sensors.csv", "mocap": "sensors_mocap.csv"}
+SENSOR_UNITS = {"imu": IMU_UNITS, "mocap": MOCAP_UNITS}
 
 
 def _atomic_write(path: Path, write) -> None:
@@ -76,21 +92,22 @@ def write_summary(result: SimResult, path: Path) -> None:
     _atomic_write(path, lambda tmp: tmp.write_text(text + "\n"))
 
 
-def write_results(result: SimResult, out_dir, figures: bool = True, figure_format: str = "png") -> list[Path]:
-    """Write every result file of ``result`` into ``out_dir`` (created if needed)."""
+def write_results(result: SimResult, out_dir) -> list[Path]:
+    """Write the result files of ``result`` into ``out_dir`` (created if needed); figures are the
+    caller's (:func:`quadsim.viz.plots.write_figures`): writing a result never draws.
+
+    Files: ``trajectory.csv``, ``trajectory.parquet``, ``sensors.csv`` (IMU) and
+    ``sensors_mocap.csv`` when the run has sensors, and ``summary.json`` last. Returns their paths.
+    """
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     paths = [out / "trajectory.csv", out / "trajectory.parquet"]
     table = _arrow_table(result)
     write_csv(result, paths[0], table)
     write_parquet(result, paths[1], table)
-    if figures:
-        from quadsim.viz.plots import write_figures
-
-        paths += write_figures(result, out / "figures", fmt=figure_format)
-    for name, table in result.sensors.items():  # sensors.csv (IMU), sensors_mocap.csv
-        path = out / ("sensors.csv" if name == "imu" else f"sensors_{name}.csv")
-        write_sensor_csv(table, path)
+    for name, sensor in result.sensors.items():
+        path = out / SENSOR_FILES.get(name, f"sensors_{name}.csv")
+        write_sensor_csv(sensor, path)
         paths.append(path)
     write_summary(result, out / "summary.json")
     paths.append(out / "summary.json")
@@ -106,6 +123,121 @@ def write_sensor_csv(table, path: Path) -> None:
                 f.write(",".join(repr(float(v)) for v in row) + "\n")
 
     _atomic_write(path, write)
+
+
+class RunFileError(ValueError):
+    """A run folder that cannot be read: ``str(exc)`` is ``"<what>: <reason>"``."""
+
+    def __init__(self, what: str, reason: str) -> None:
+        super().__init__(f"{what}: {reason}")
+        self.what = what
+        self.reason = reason
+
+
+def read_results(folder) -> SimResult:
+    """The :class:`~quadsim.sim.result.SimResult` written into ``folder`` by :func:`write_results`.
+
+    Reads ``summary.json`` and ``trajectory.parquet`` (or ``trajectory.csv``), and the sensor
+    tables when present.
+
+    Raises
+    ------
+    RunFileError
+        The folder, its summary or its trajectory is missing or malformed (the message names
+        the file and the reason).
+    """
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise RunFileError(str(folder), "not a folder" if folder.exists() else "no such folder")
+    spath = folder / "summary.json"
+    if not spath.is_file():
+        raise RunFileError(str(folder), "no summary.json (not a quadsim run folder?)")
+    try:
+        summary = json.loads(spath.read_text())
+    except (OSError, ValueError) as exc:
+        raise RunFileError(str(spath), f"cannot be read as JSON ({exc})") from None
+    if not isinstance(summary, dict):
+        raise RunFileError(str(spath), "is not a JSON object")
+    columns, data = _read_trajectory(folder)
+    missing = [c for c in REQUIRED_COLUMNS if c not in columns]
+    if missing:
+        raise RunFileError(str(folder / "trajectory"), f"missing columns {', '.join(missing)}")
+    if data.shape[0] == 0:
+        raise RunFileError(str(folder / "trajectory"), "has no rows")
+    scenario = summary.get("scenario") or {}
+    if not isinstance(scenario, dict):
+        raise RunFileError(str(spath), "scenario must be an object")
+    sim = scenario.get("simulation") or {}
+    frame = summary.get("frame") or sim.get("frame")
+    if frame not in ("NED", "ENU"):
+        raise RunFileError(str(spath), f"frame must be NED or ENU, got {frame!r}")
+    metrics = summary.get("metrics") or {}
+    if not isinstance(metrics, dict):
+        raise RunFileError(str(spath), "metrics must be an object (name -> value)")
+    label = str(summary.get("status", "completed"))
+    status = next((s for s in RunStatus if s.label == label), None)
+    if status is None:
+        raise RunFileError(str(spath), f"unknown status {label!r} (one of {', '.join(s.label for s in RunStatus)})")
+    units = dict(summary.get("units") or {})
+    units.update({c: u for c, u in REF_UNITS.items() if c in columns and c not in units})
+    try:
+        return SimResult(
+            data=data, columns=tuple(columns), units=units, status=status, reason=str(summary.get("reason", "")),
+            frame=frame, attitude_model=str(summary.get("attitude_model", sim.get("attitude_model", ""))),
+            integrator=str(summary.get("integrator", sim.get("integrator", ""))), dt=float(sim.get("dt", math.nan)),
+            duration=float(sim.get("duration", math.nan)), steps=int(summary.get("steps", data.shape[0] - 1)),
+            wall_time_s=float(summary.get("wall_time_s", math.nan)), scenario=scenario,
+            scenario_hash=str(summary.get("scenario_hash", "")), version=str(summary.get("quadsim_version", "")),
+            metrics=metrics, violations=tuple(summary.get("violations") or ()),
+            events=tuple(summary.get("events") or ()), sensors=_read_sensors(folder), folder=folder)
+    except (TypeError, ValueError) as exc:
+        raise RunFileError(str(spath), f"malformed ({exc})") from None
+
+
+def as_result(obj) -> SimResult:
+    """A :class:`~quadsim.sim.result.SimResult` from itself or from a run folder path."""
+    if isinstance(obj, SimResult):
+        return obj
+    if isinstance(obj, (str, os.PathLike)):
+        return read_results(obj)
+    raise TypeError(f"expected a SimResult or a run folder, got {type(obj).__name__}")
+
+
+def _read_sensors(folder: Path) -> dict[str, SensorTable]:
+    out = {}
+    for name, file in SENSOR_FILES.items():
+        path = folder / file
+        if path.is_file():
+            header, data = _read_csv(path)
+            units = SENSOR_UNITS[name]
+            out[name] = SensorTable(columns=tuple(header), units={c: units.get(c, "") for c in header}, data=data)
+    return out
+
+
+def _read_csv(path: Path) -> tuple[list[str], np.ndarray]:
+    try:
+        with path.open() as fh:
+            header = fh.readline().strip().split(",")
+        data = np.loadtxt(path, delimiter=",", skiprows=1, ndmin=2)
+    except (OSError, ValueError) as exc:
+        raise RunFileError(str(path), f"cannot be read ({exc})") from None
+    if data.size and data.shape[1] != len(header):
+        raise RunFileError(str(path), f"header has {len(header)} names, rows have {data.shape[1]} values")
+    return header, data.reshape(-1, len(header))
+
+
+def _read_trajectory(folder: Path) -> tuple[list[str], np.ndarray]:
+    pq_path, csv_path = folder / "trajectory.parquet", folder / "trajectory.csv"
+    if pq_path.is_file():
+        try:
+            cols, data = read_trajectory(pq_path)
+            return list(cols), np.asarray(data, dtype=float).reshape(-1, len(cols))
+        except Exception as exc:  # noqa: BLE001 - any reader failure is a bad file
+            if not csv_path.is_file():
+                raise RunFileError(str(pq_path), f"cannot be read ({type(exc).__name__}: {exc})") from None
+    if not csv_path.is_file():
+        raise RunFileError(str(folder), "no trajectory.parquet or trajectory.csv")
+    return _read_csv(csv_path)
 
 
 def read_trajectory(path) -> tuple[list[str], np.ndarray]:

@@ -169,7 +169,7 @@ class Scenario(_Strict):
         """
         on = [k for k in _EFFECT_TABLES if getattr(self, k) is not None and _active(k, getattr(self, k))]
         if self.vehicle.rotors and any(r.axis is not None for r in self.vehicle.rotors):
-            from quadsim.io.build import build_rotors
+            from quadsim.io.vehicle import build_rotors
 
             if build_rotors(self.vehicle, self.simulation.frame).tilted:
                 on.append("tilted rotors")
@@ -273,7 +273,7 @@ def _check_inertia(inertia: list) -> None:
 
 
 def _check_authority(s: Scenario) -> None:
-    from quadsim.io.build import build_rotors  # local: build depends on this module's types
+    from quadsim.io.vehicle import build_rotors  # local: it depends on this module's types
 
     v = s.vehicle
     key = "vehicle.rotors" if v.rotors is not None else "vehicle"

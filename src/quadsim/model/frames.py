@@ -50,13 +50,19 @@ def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
     return np.pi - np.mod(np.pi - np.asarray(a), 2.0 * np.pi)
 
 
+def yaw_angles(yaw: np.ndarray | float, frame: Frame) -> np.ndarray | float:
+    """Map yaw angles [rad] between NED (from north towards east) and ``frame`` (ENU: from east
+    towards north, ``90 deg - yaw``, wrapped; an involution, spec 1.6)."""
+    return yaw if frame is Frame.NED else wrap_angle(0.5 * np.pi - yaw)
+
+
 def euler_angles(e: np.ndarray, frame: Frame) -> np.ndarray:
     """Map ZYX Euler angles, shape (..., 3) [rad], between NED/FRD and ``frame`` (spec 1.6)."""
     if frame is Frame.NED:
         return e
     out = np.array(e, dtype=np.float64, copy=True)
     out[..., 1] = -out[..., 1]
-    out[..., 2] = wrap_angle(0.5 * np.pi - out[..., 2])
+    out[..., 2] = yaw_angles(out[..., 2], frame)
     return out
 
 

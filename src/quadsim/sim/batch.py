@@ -14,15 +14,13 @@ import numpy as np
 
 from quadsim.integrate.batch import integrate_batch
 from quadsim.integrate.tableau import FIXED_STEP
-from quadsim.io.build import build_command, build_params, initial_state, time_grid
-from quadsim.io.errors import ScenarioError
-from quadsim.io.scenario import Scenario
 from quadsim.model.dynamics import body_wrench
-from quadsim.model.frames import Frame
+from quadsim.model.inputs import InputKind
 from quadsim.model.params import PV_SIZE
 from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.result import column_names
+from quadsim.sim.setup import Setup
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -65,7 +63,7 @@ def integrate_batch_arrays(model: AttitudeModel, integrator: str, X0: np.ndarray
     P : ndarray, shape (PV_SIZE, N)
         Packed parameters, one column per vehicle.
     t_grid : ndarray, shape (n_steps + 1,)
-        Step times [s] (:func:`quadsim.io.build.time_grid`).
+        Step times [s] (:func:`quadsim.assemble.plant.time_grid`).
 
     Returns
     -------
@@ -85,57 +83,40 @@ def integrate_batch_arrays(model: AttitudeModel, integrator: str, X0: np.ndarray
     return X, status, stop, (LOG if log_every > 0 else None)
 
 
-def simulate_batch(scenarios: Sequence[Scenario], log_every: int = 0) -> BatchResult:
-    """Simulate N open-loop scenarios as one batch.
+def fly_batch(setups: Sequence[Setup], log_every: int = 0) -> BatchResult:
+    """Fly N open-loop setups as one batch (the SoA kernel, the papers' plant).
 
-    All scenarios must share the rotor count, ``duration``, ``dt``, the fixed-step ``integrator``,
-    the ``attitude_model`` and the ``frame``, and have a constant rotor command (``rotor_speeds``
-    or ``rotor_thrusts`` as one row, or ``hover = true``); everything else may differ.
+    The setups must share the grid, the fixed-step integrator, the attitude form, the frame and
+    the rotor count, and have a constant rotor command and no optional physics
+    (:func:`quadsim.run.simulate_batch` checks this and names the offending scenario).
 
     Parameters
     ----------
-    scenarios : sequence of Scenario
+    setups : sequence of Setup
         The runs.
     log_every : int
         Keep every ``log_every``-th state (0: final states only).
     """
-    if not scenarios:
-        raise ScenarioError("scenarios", "the batch is empty")
-    first = scenarios[0].simulation
-    keys = ("duration", "dt", "integrator", "attitude_model", "frame")
-    for j, s in enumerate(scenarios):
-        for k in keys:
-            if getattr(s.simulation, k) != getattr(first, k):
-                raise ScenarioError(f"scenarios[{j}].simulation.{k}", f"differs from the first scenario's ({getattr(first, k)!r})")
-        if s.n_rotors != scenarios[0].n_rotors:
-            raise ScenarioError(f"scenarios[{j}].vehicle", "a batch needs the same number of rotors in every vehicle")
-    if first.integrator not in FIXED_STEP:
-        raise ScenarioError("simulation.integrator", f"a batch runs fixed-step integrators only ({', '.join(FIXED_STEP)})")
-    model = AttitudeModel.QUATERNION if first.attitude_model == "quaternion" else AttitudeModel.EULER
-    n = len(scenarios)
+    first = setups[0]
+    model = first.model
+    n = len(setups)
     nx = state_size(model)
-    n_rot = scenarios[0].n_rotors
+    n_rot = first.plant.rotors.n
     X0 = np.empty((nx, n))
     P = np.empty((PV_SIZE, n))
     W = np.empty((4, n))
     omega = np.empty((n, n_rot))
-    for j, s in enumerate(scenarios):
-        if s.effects:  # the SoA batch kernel integrates the papers' plant only (docs/physics.md)
-            raise ScenarioError(f"scenarios[{j}]", "the open-loop batch does not support the optional physics "
-                                                  f"({', '.join(s.effects)}); use quadsim.simulate per scenario")
-        params = build_params(s)
-        cmd = build_command(s, params)
-        if cmd.times.shape[0] != 1:
-            raise ScenarioError(f"scenarios[{j}].input", "a batch needs a constant rotor command (one row)")
+    for j, s in enumerate(setups):
+        params, cmd = s.plant, s.command
         with np.errstate(over="ignore", invalid="ignore"):  # an absurd command diverges in the kernel
-            w_sq = cmd.values[0] ** 2 if int(cmd.kind) == 0 else cmd.values[0] / params.rotors.k_F
+            w_sq = cmd.values[0] ** 2 if cmd.kind == InputKind.ROTOR_SPEED else cmd.values[0] / params.rotors.k_F
             body_wrench(w_sq, params.rotors.mixer, W[:, j])  # the compiled mixer product, as a single run
-        X0[:, j] = initial_state(s, model)
+        X0[:, j] = s.x0
         P[:, j] = params.pvec
         omega[j] = np.sqrt(w_sq)
-    t = time_grid(first.duration, first.dt)
+    t = first.t_grid
     X, status, stop, LOG = integrate_batch_arrays(model, first.integrator, X0, W, P, t, log_every)
-    frame = Frame(first.frame)
+    frame = first.frame
     stop_time = t[stop]
     final = trajectory_table(stop_time, np.ascontiguousarray(X.T), model, omega, frame)
     log_t = log = None

@@ -18,12 +18,10 @@ import numpy as np
 from numba import njit, prange
 
 from quadsim.integrate.tableau import FIXED_STEP
-from quadsim.io.errors import ScenarioError
-from quadsim.io.scenario import Scenario
-from quadsim.model.frames import Frame
 from quadsim.sim.closedloop import fly_closed_kernel
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.result import column_names
+from quadsim.sim.setup import Setup
 
 #: Per-vehicle figures of :func:`fly_closed_batch`, in column order of ``FIG``.
 BATCH_METRICS = ("rms_position_error", "max_position_error", "max_tilt_deg")
@@ -93,20 +91,21 @@ class ClosedBatchResult:
         return self.final.shape[0]
 
 
-def pack_setups(setups: Sequence) -> dict[str, np.ndarray]:
-    """Stack N :class:`~quadsim.sim.fly_closed.ClosedLoopSetup` (same kinds and grid) into batch arrays."""
-    s0 = setups[0]
+def pack_setups(setups: Sequence[Setup]) -> dict[str, np.ndarray]:
+    """Stack N closed-loop :class:`~quadsim.sim.setup.Setup` (same kinds and grid) into batch arrays."""
+    s0, c0 = setups[0], setups[0].control
+    cs = [s.control for s in setups]
     return {
         "X0": np.stack([s.x0 for s in setups]),
         "PV": np.stack([s.plant.pvec for s in setups]),
         "MIX": np.stack([np.ascontiguousarray(s.plant.rotors.mixer) for s in setups]),
-        "GAINS": np.stack([s.controller.vector for s in setups]),
-        "REFP": np.stack([s.reference.params for s in setups]),
-        "PALLOC": np.stack([np.ascontiguousarray(s.P_alloc) for s in setups]),
-        "W2MIN": np.stack([s.omega_min ** 2 for s in setups]),
-        "W2MAX": np.stack([s.omega_max ** 2 for s in setups]),
-        "CS0": np.stack([s.controller.init() for s in setups]),
-        "kinds": (int(s0.model), int(s0.controller.kind), int(s0.reference.kind), s0.alloc_scheme, s0.n_sub),
+        "GAINS": np.stack([c.controller.vector for c in cs]),
+        "REFP": np.stack([c.reference.params for c in cs]),
+        "PALLOC": np.stack([np.ascontiguousarray(c.P_alloc) for c in cs]),
+        "W2MIN": np.stack([c.omega_min ** 2 for c in cs]),
+        "W2MAX": np.stack([c.omega_max ** 2 for c in cs]),
+        "CS0": np.stack([c.controller.init() for c in cs]),
+        "kinds": (int(s0.model), int(c0.controller.kind), int(c0.reference.kind), c0.alloc_scheme, c0.n_sub),
     }
 
 
@@ -125,37 +124,12 @@ def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: st
     return XF, OMF, status, last, FIG
 
 
-def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
-    """Simulate N closed-loop scenarios as one batch.
-
-    They must share the grid (``duration``, ``dt``), ``integrator``, ``attitude_model``, ``frame``,
-    the controller type and rate, the reference type (and its packed size), the allocation scheme
-    and the rotor count; gains, vehicles, references and initial states may differ.
-    """
-    from quadsim.sim.fly_closed import build_closed_loop
-
-    if not scenarios:
-        raise ScenarioError("scenarios", "the batch is empty")
-    for j, s in enumerate(scenarios):
-        if not s.closed_loop:
-            raise ScenarioError(f"scenarios[{j}]", "is open loop; use quadsim.simulate_batch")
-    setups = [build_closed_loop(s, s.closed_loop_spec()) for s in scenarios]
-    for j, s in enumerate(setups):  # the batch kernel flies the papers' plant only (docs/physics.md)
-        if s.effects.on or s.mocap.shape[0]:
-            raise ScenarioError(f"scenarios[{j}]", "a closed-loop batch does not support the optional physics "
-                                                  f"({', '.join(s.effects.labels or ('sensors',))}); run it singly")
-    s0, sim0 = setups[0], scenarios[0].simulation
-    for j, (s, scn) in enumerate(zip(setups, scenarios)):
-        same = (s.model == s0.model and s.controller.kind == s0.controller.kind and s.n_sub == s0.n_sub
-                and s.reference.kind == s0.reference.kind and s.reference.params.shape == s0.reference.params.shape
-                and s.alloc_scheme == s0.alloc_scheme and s.P_alloc.shape == s0.P_alloc.shape
-                and s.t_grid.shape == s0.t_grid.shape and np.array_equal(s.t_grid, s0.t_grid)
-                and scn.simulation.integrator == sim0.integrator and scn.simulation.frame == sim0.frame)
-        if not same:
-            raise ScenarioError(f"scenarios[{j}]", "a closed-loop batch needs the same grid, integrator, frame, "
-                                                  "controller type and rate, reference type and rotor count")
-    XF, OMF, status, last, FIG = run_packed(pack_setups(setups), s0.t_grid, sim0.integrator)
+def fly_closed_setups(setups: Sequence[Setup]) -> ClosedBatchResult:
+    """Fly N closed-loop setups as one batch (same grid, kinds and rotor count; the papers' plant:
+    :func:`quadsim.run.simulate_closed_batch` checks this and names the offending scenario)."""
+    s0 = setups[0]
+    XF, OMF, status, last, FIG = run_packed(pack_setups(setups), s0.t_grid, s0.integrator)
     stop_time = s0.t_grid[last]
-    final = trajectory_table(stop_time, XF, s0.model, OMF, Frame(sim0.frame))
+    final = trajectory_table(stop_time, XF, s0.model, OMF, s0.frame)
     return ClosedBatchResult(columns=column_names(OMF.shape[1]), final=final, status=status, stop_time=stop_time,
                              metrics={k: FIG[:, j] for j, k in enumerate(BATCH_METRICS)})

@@ -28,7 +28,7 @@ from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.model.rotation import quat_from_euler, quat_multiply
 from quadsim.model.state import AttitudeModel
 from quadsim.sim.openloop import plant_rot
-from quadsim.sim.setup import ClosedLoopSetup
+from quadsim.sim.setup import Setup
 from quadsim.traj.flat import NREF, REF_YAW, reference_eval
 
 _QUAT = int(AttitudeModel.QUATERNION)
@@ -292,8 +292,8 @@ def fly_python(controller, model: AttitudeModel, tableau, t_grid: np.ndarray, n_
     return RunStatus.COMPLETED, n, X, REF, OMEGA, SAT, c
 
 
-def run_setup(setup: ClosedLoopSetup, integrator: str = "rk4", controller=None):
-    """Run a built setup: compiled kernel, or the Python loop when ``controller`` is given.
+def run_setup(setup: Setup, integrator: str = "rk4", controller=None):
+    """Run a closed-loop setup: compiled kernel, or the Python loop when ``controller`` is given.
 
     Returns ``(status, i_last, X, REF, OMEGA, SAT)`` (NED; rows up to ``i_last`` valid). With motor
     dynamics ``X`` has the rotor speeds after the rigid-body states and ``OMEGA`` holds them.
@@ -301,34 +301,34 @@ def run_setup(setup: ClosedLoopSetup, integrator: str = "rk4", controller=None):
     return run_setup_commands(setup, integrator, controller)[:6]
 
 
-def run_setup_commands(setup: ClosedLoopSetup, integrator: str = "rk4", controller=None):
+def run_setup_commands(setup: Setup, integrator: str = "rk4", controller=None):
     """:func:`run_setup` plus the commanded rotor speeds (n + 1, N) [rad/s] as a seventh item."""
     tab = FIXED_STEP[integrator]
-    s = setup
-    w2_min, w2_max = np.ascontiguousarray(s.omega_min ** 2), np.ascontiguousarray(s.omega_max ** 2)
+    s, c = setup, setup.control
+    w2_min, w2_max = np.ascontiguousarray(c.omega_min ** 2), np.ascontiguousarray(c.omega_max ** 2)
     mixer_plant = np.ascontiguousarray(s.plant.rotors.mixer)
-    special = s.effects.on or s.mocap.shape[0] > 0
+    special = s.effects.on or c.mocap.shape[0] > 0
     if controller is not None:
         if special:
             raise ValueError("a Python controller flies the papers' plant only")
-        status, last, X, REF, OMEGA, SAT, _ = fly_python(controller, s.model, tab, s.t_grid, s.n_sub, s.x0,
-                                                          s.plant.pvec, mixer_plant, s.reference, s.alloc_scheme,
-                                                          s.P_alloc, w2_min, w2_max)
+        status, last, X, REF, OMEGA, SAT, _ = fly_python(controller, s.model, tab, s.t_grid, c.n_sub, s.x0,
+                                                          s.plant.pvec, mixer_plant, c.reference, c.alloc_scheme,
+                                                          c.P_alloc, w2_min, w2_max)
         return status, last, X, REF, OMEGA, SAT, OMEGA
     n = len(s.t_grid) - 1
-    N = s.P_alloc.shape[0]
+    N = c.P_alloc.shape[0]
     X = np.empty((n + 1, len(s.x0)))
     REF = np.empty((n + 1, 4))
     OMEGA = np.empty((n + 1, N))
     SAT = np.empty(n + 1)
-    c = s.controller
-    args = (int(s.model), tab.a, tab.b, tab.c, s.t_grid, s.n_sub, s.x0, s.plant.pvec, mixer_plant, int(c.kind),
-            c.vector, int(s.reference.kind), s.reference.params, s.alloc_scheme, s.P_alloc, w2_min, w2_max, c.init(),
-            X, REF, OMEGA, SAT)
+    ctrl = c.controller
+    args = (int(s.model), tab.a, tab.b, tab.c, s.t_grid, c.n_sub, s.x0, s.plant.pvec, mixer_plant, int(ctrl.kind),
+            ctrl.vector, int(c.reference.kind), c.reference.params, c.alloc_scheme, c.P_alloc, w2_min, w2_max,
+            ctrl.init(), X, REF, OMEGA, SAT)
     if not special:
         code, last = fly_closed_kernel(*args)
         return RunStatus(code), last, X, REF, OMEGA, SAT, OMEGA
     WCMD = np.empty((n + 1, N)) if s.effects.motor_states else OMEGA
     code, last = fly_closed_effects_kernel(*args, s.effects.on, plant_rot(s.plant), s.effects.arrays(),
-                                           s.effects.motor_states, WCMD, np.ascontiguousarray(s.mocap), s.mocap_every)
+                                           s.effects.motor_states, WCMD, np.ascontiguousarray(c.mocap), c.mocap_every)
     return RunStatus(code), last, X, REF, OMEGA, SAT, WCMD

@@ -16,7 +16,8 @@ from typing import Any
 import numpy as np
 
 from quadsim.model.rotation import quats_from_eulers, rotate_rows_by_quat
-from quadsim.model.state import EULER, Q_WB, V_B, AttitudeModel
+from quadsim.model.state import EULER, P_W, Q_WB, V_B, AttitudeModel
+from quadsim.sim.setup import EventSetup
 
 #: Height [m] above the ground plane that counts as airborne again after a contact.
 CONTACT_HYSTERESIS = 0.005
@@ -64,25 +65,21 @@ def ground_events(t: np.ndarray, z: np.ndarray, v_W: np.ndarray, tilt_deg: np.nd
     return out
 
 
-def run_events(scenario, t: np.ndarray, X: np.ndarray, model: AttitudeModel) -> tuple[dict[str, Any], ...]:
+def run_events(events: EventSetup, t: np.ndarray, X: np.ndarray, model: AttitudeModel) -> tuple[dict[str, Any], ...]:
     """Every event of a run (time order): ground contacts, then the scheduled drops and faults reached."""
-    from quadsim.io.build import ground_z_ned
-
-    events: list[dict[str, Any]] = []
+    out: list[dict[str, Any]] = []
     t_end = float(t[-1]) if len(t) else 0.0
-    if scenario.ground is not None and len(t):
+    if events.ground_z is not None and len(t):
         Q = _quats(X, model)
         v_W = rotate_rows_by_quat(Q, np.ascontiguousarray(X[:, V_B]))
         r33 = Q[:, 0] ** 2 - Q[:, 1] ** 2 - Q[:, 2] ** 2 + Q[:, 3] ** 2
         tilt = np.degrees(np.arccos(np.clip(r33, -1.0, 1.0)))
-        events += ground_events(t, X[:, 2], v_W, tilt, ground_z_ned(scenario), scenario.ground.crash_speed)
-    mc = scenario.mass_change
-    for d in (mc.drops or []) if mc is not None else []:
-        if d.time <= t_end:
-            events.append({"type": "payload_drop", "time": float(d.time), "mass": float(d.mass)})
-    for f in scenario.faults or []:
-        if f.time <= t_end:
-            events.append({"type": "rotor_failure", "time": float(f.time), "rotor": int(f.rotor),
-                           "efficiency": float(f.efficiency)})
-    events.sort(key=lambda e: e["time"])
-    return tuple(events)
+        out += ground_events(t, X[:, P_W][:, 2], v_W, tilt, events.ground_z, events.crash_speed)
+    for time, mass in events.drops:
+        if time <= t_end:
+            out.append({"type": "payload_drop", "time": time, "mass": mass})
+    for time, rotor, efficiency in events.faults:
+        if time <= t_end:
+            out.append({"type": "rotor_failure", "time": time, "rotor": rotor, "efficiency": efficiency})
+    out.sort(key=lambda e: e["time"])
+    return tuple(out)

@@ -27,6 +27,8 @@ import math
 
 import numpy as np
 
+from quadsim.sim.result import REF_POSITION, REF_YAW
+
 from quadsim.control.allocation import SAT_TOL
 
 #: Settling band, fraction of the step size.
@@ -36,7 +38,7 @@ STEADY_FRACTION = 0.1
 #: Steps smaller than this [m or rad] are not analysed (no step on that axis).
 MIN_STEP = 1e-9
 #: Reference columns of a closed-loop trajectory.
-REF_COLUMNS = ("x_ref", "y_ref", "z_ref", "yaw_ref")
+REF_COLUMNS = REF_POSITION + (REF_YAW,)
 
 
 def step_response(t: np.ndarray, y: np.ndarray, y0: float, y1: float) -> dict[str, float]:
@@ -188,3 +190,8 @@ def evaluate(result, limits: dict[str, float | None], omega_min, omega_max, omeg
     if steps:
         m.update(step_metrics(result))
     return m, check_limits(m, limits)
+
+
+def closed_loop_violations(result) -> list[str]:
+    """Limits of the result's scenario (``[limits]``) that its metrics violate; empty: pass."""
+    return check_limits(result.metrics, result.scenario.get("limits", {}))

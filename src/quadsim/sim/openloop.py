@@ -47,9 +47,9 @@ def simulate_open_loop(
         Called with the simulated time [s] as the run advances.
     effects : Effects, optional
         Optional physics (:mod:`quadsim.model.effects`); with ``effects.on`` the plant is
-        :func:`~quadsim.model.dynamics.effects_rhs` and, with motor dynamics, ``X`` gets one rotor
-        speed column per rotor after the rigid-body states (initial value: ``effects.initial_speeds``
-        or the command at t = 0).
+        :func:`~quadsim.model.dynamics.effects_rhs`; with motor dynamics ``x0`` and ``X`` have one
+        rotor speed per rotor after the rigid-body states (:func:`motor_initial_state` gives the
+        usual initial value).
 
     Returns
     -------
@@ -117,8 +117,6 @@ def plant_rot(params: VehicleParams) -> tuple:
 def _simulate_effects(params, x0, model, command, t_grid, integrator, rtol, atol, progress, effects):
     from quadsim.model.dynamics import effects_rhs
 
-    if effects.motor_states:
-        x0 = np.concatenate([x0, motor_initial_state(params, command, effects)])
     rot = plant_rot(params)
     fx = effects.arrays()
     cmd = (command.times, command.values, int(command.kind))

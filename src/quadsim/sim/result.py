@@ -2,7 +2,9 @@
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -19,6 +21,12 @@ STATE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("qw", "1"), ("qx", "1"), ("qy", "1"), ("qz", "1"),
     ("p", "rad/s"), ("q", "rad/s"), ("r", "rad/s"),
 )
+
+#: Reference columns of a closed-loop result (all three positions make a "controlled" run), and its yaw.
+REF_POSITION = ("x_ref", "y_ref", "z_ref")
+REF_YAW = "yaw_ref"
+_COMMAND = re.compile(r"^(cmd_.+|.+_cmd|omega_cmd_\d+|.+_cmd_\d+)$")
+_ROTOR = re.compile(r"omega_\d+")
 
 #: What each column means, for documentation and file metadata.
 COLUMN_DOC = {
@@ -93,6 +101,7 @@ class SimResult:
     violations: tuple[str, ...] = ()  # closed loop: the scenario's [limits] that the run violates
     events: tuple[dict[str, Any], ...] = ()  # ground contacts, payload drops, rotor failures (time order)
     sensors: dict[str, SensorTable] = field(default_factory=dict, repr=False)  # "imu", "mocap" (if on)
+    folder: Path | None = None  # the run folder it was read from (quadsim.io.results.read_results), if any
 
     def __post_init__(self) -> None:
         if self.data.ndim != 2 or self.data.shape[1] != len(self.columns):
@@ -111,10 +120,29 @@ class SimResult:
         """Output times [s], shape (n,)."""
         return self["t"]
 
+    def has(self, *names: str) -> bool:
+        """True if every one of ``names`` is a column."""
+        return all(n in self.columns for n in names)
+
+    @property
+    def name(self) -> str:
+        """The scenario's name (or the folder's it was read from, or ``"run"``)."""
+        return str(self.scenario.get("name") or (self.folder.name if self.folder is not None else "run"))
+
+    @property
+    def has_reference(self) -> bool:
+        """True for a closed-loop run (``x_ref, y_ref, z_ref`` columns)."""
+        return self.has(*REF_POSITION)
+
+    @property
+    def command_columns(self) -> tuple[str, ...]:
+        """Command columns (``cmd_*``, ``*_cmd``, ``omega_cmd_*``), in column order."""
+        return tuple(c for c in self.columns if _COMMAND.match(c))
+
     @property
     def n_rotors(self) -> int:
         """Number of rotors (``omega_*`` columns)."""
-        return sum(c.startswith("omega_") for c in self.columns)
+        return sum(1 for c in self.columns if _ROTOR.fullmatch(c))
 
     @property
     def completed(self) -> bool:
@@ -161,9 +189,3 @@ class SimResult:
         if self.status is not RunStatus.COMPLETED:
             out["stopped_at"] = float(self.data[-1, 0])
         return out
-
-    def save(self, out_dir, figures: bool = True) -> None:
-        """Write trajectory.csv, trajectory.parquet, summary.json and figures/ into ``out_dir``."""
-        from quadsim.io.results import write_results
-
-        write_results(self, out_dir, figures=figures)

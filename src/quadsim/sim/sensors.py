@@ -1,6 +1,6 @@
 r"""Sensor models sampled from a simulated trajectory: IMU (accelerometer, gyro) and motion capture.
 
-Randomness comes from the scenario's streams (:func:`quadsim.io.build.random_stream`), drawn here,
+Randomness comes from the run's seeded streams (:class:`~quadsim.sim.setup.SensorSetup`), drawn here,
 outside the compiled loop, so a run is reproducible from its ``seed``.
 
 IMU (docs/physics.md, "Sensors"): at the mounting point :math:`\mathbf r` (body axes) the
@@ -26,11 +26,12 @@ import numpy as np
 
 from quadsim.model.dynamics import effects_rhs
 from quadsim.model.effects import Effects
-from quadsim.model.frames import Frame, body_vectors, quaternions, world_vectors
+from quadsim.model.frames import body_vectors, quaternions, world_vectors
 from quadsim.model.params import PV_G
 from quadsim.model.rotation import eulers_from_quats, quat_multiply, rotation_matrix_from_euler
 from quadsim.model.state import EULER, Q_WB, AttitudeModel
 from quadsim.sim.result import SensorTable
+from quadsim.sim.setup import IMU_STREAM, MOCAP_STREAM, MocapSetup, Setup
 
 IMU_COLUMNS = ("t", "acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z")
 IMU_UNITS = {"t": "s", "acc_x": "m/s^2", "acc_y": "m/s^2", "acc_z": "m/s^2", "gyro_x": "rad/s", "gyro_y": "rad/s",
@@ -76,32 +77,36 @@ def imu_truth(model: AttitudeModel, t: np.ndarray, X: np.ndarray, rows: np.ndarr
     return F, W
 
 
-def sample_sensors(scenario, params, effects: Effects, model: AttitudeModel, t: np.ndarray, X: np.ndarray,
+def mocap_noise(rng: np.random.Generator, mocap: MocapSetup, n: int) -> tuple[np.ndarray, np.ndarray]:
+    """``n`` motion-capture noise samples: position [m] (NED) and body rotation vectors [rad], (n, 3) each.
+
+    Drawn in this order (positions, then rotation vectors) by both the sensor table and the
+    controller fed by the mocap (:mod:`quadsim.assemble.control`), so the two see the same samples.
+    """
+    p = mocap.position_noise * rng.standard_normal((n, 3))
+    rv = mocap.attitude_noise * rng.standard_normal((n, 3))
+    return p, rv
+
+
+def sample_sensors(setup: Setup, t: np.ndarray, X: np.ndarray,
                    command_at: Callable[[int], tuple]) -> dict[str, SensorTable]:
-    """The ``[sensors]`` tables of a run: ``{"imu": ..., "mocap": ...}`` (only those configured)."""
-    sn = scenario.sensors
+    """The sensor tables of a run: ``{"imu": ..., "mocap": ...}`` (only those configured)."""
+    sn = setup.sensors
     out: dict[str, SensorTable] = {}
     if sn is None or len(t) == 0:
         return out
-    from quadsim.io.build import random_stream
-
-    frame = Frame(scenario.simulation.frame)
-    dt = scenario.simulation.dt
+    frame, model, dt = setup.frame, setup.model, setup.dt
     if sn.imu is not None:
         imu = sn.imu
         rows = _rows(len(t), imu.rate_hz, dt)
         h = 1.0 / imu.rate_hz
-        r_B = body_vectors(np.array(imu.position, dtype=float), frame)
-        F, W = imu_truth(model, t, X, rows, params, effects, command_at, r_B)
-        R_BS = rotation_matrix_from_euler(*np.radians(imu.orientation_deg))  # sensor axes in body (scenario axes)
-        if frame is Frame.ENU:  # the orientation is given in FLU: R_BS(FRD) = T_B R T_B
-            Tb = np.diag([1.0, -1.0, -1.0])
-            R_BS = Tb @ R_BS @ Tb
-        rng = random_stream(scenario, 2)
+        F, W = imu_truth(model, t, X, rows, setup.plant, setup.effects, command_at, imu.r_B)
+        R_BS = imu.R_BS
+        rng = np.random.default_rng([sn.seed, IMU_STREAM])
         n = len(rows)
-        acc_bias = body_vectors(np.array(imu.accel_bias, dtype=float), frame) + np.cumsum(
+        acc_bias = imu.accel_bias + np.cumsum(
             np.vstack([np.zeros(3), imu.accel_bias_random_walk * math.sqrt(h) * rng.standard_normal((n - 1, 3))]), axis=0)
-        gyr_bias = body_vectors(np.array(imu.gyro_bias, dtype=float), frame) + np.cumsum(
+        gyr_bias = imu.gyro_bias + np.cumsum(
             np.vstack([np.zeros(3), imu.gyro_bias_random_walk * math.sqrt(h) * rng.standard_normal((n - 1, 3))]), axis=0)
         acc = F @ R_BS + acc_bias + imu.accel_noise_density / math.sqrt(h) * rng.standard_normal((n, 3))
         gyr = W @ R_BS + gyr_bias + imu.gyro_noise_density / math.sqrt(h) * rng.standard_normal((n, 3))
@@ -111,16 +116,15 @@ def sample_sensors(scenario, params, effects: Effects, model: AttitudeModel, t: 
     if sn.mocap is not None:
         mc = sn.mocap
         rows = _rows(len(t), mc.rate_hz, dt)
-        rng = random_stream(scenario, 3)
         n = len(rows)
-        p = X[rows, 0:3] + mc.position_noise * rng.standard_normal((n, 3))
+        dp, rv = mocap_noise(np.random.default_rng([sn.seed, MOCAP_STREAM]), mc, n)
+        p = X[rows, 0:3] + dp
         if model is AttitudeModel.QUATERNION:
             Q = np.ascontiguousarray(X[rows][:, Q_WB])
         else:
             from quadsim.model.rotation import quats_from_eulers
 
             Q = quats_from_eulers(np.ascontiguousarray(X[rows][:, EULER]))
-        rv = math.radians(mc.attitude_noise_deg) * rng.standard_normal((n, 3))  # body-frame rotation vector
         Qm = np.empty_like(Q)
         for j in range(n):
             ang = float(np.linalg.norm(rv[j]))

@@ -52,10 +52,10 @@ def register(subparsers) -> None:
 def report_command(args) -> int:
     """``quadsim report OUT [-o FILE.html]``: write the report; 0, or 2 on bad input."""
     from quadsim.viz.report import report_html, write_report
-    from quadsim.viz.rundata import RunFileError, load_run
+    from quadsim.io.results import RunFileError, read_results
 
     try:
-        run = load_run(args.out)
+        run = read_results(args.out)
     except RunFileError as exc:
         return _error(exc.what, exc.reason)
     if getattr(args, "output", None):
@@ -78,10 +78,10 @@ def view_command(args, stop: threading.Event | None = None) -> int:
     use or out of range).
     """
     from quadsim.viz.replay import ReplayServer, export_replay
-    from quadsim.viz.rundata import RunFileError, load_run
+    from quadsim.io.results import RunFileError, read_results
 
     try:
-        runs = [load_run(o) for o in args.outs]
+        runs = [read_results(o) for o in args.outs]
         if args.export:
             target = Path(args.export)
             if target.is_dir():
@@ -143,9 +143,8 @@ def after_fly(result, out) -> Path:
         The report file.
     """
     from quadsim.viz.report import write_report
-    from quadsim.viz.rundata import RunData
 
-    return write_report(RunData.from_result(result), out)
+    return write_report(result, out)
 
 
 def _main(argv: list[str] | None = None) -> int:

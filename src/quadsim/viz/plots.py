@@ -12,7 +12,8 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from quadsim.viz.rundata import RunData, as_run
+from quadsim.io.results import as_result
+from quadsim.sim.result import SimResult
 from quadsim.viz.series import WORLD_AXES, Panel, panels, title
 
 #: Formats :func:`write_figures` accepts.
@@ -56,7 +57,7 @@ def _style() -> dict:
     return {**STYLE, "axes.prop_cycle": cycler(color=COLORS)}
 
 
-def _panel_figure(plt, run: RunData, panel: Panel):
+def _panel_figure(plt, run: SimResult, panel: Panel):
     n = len(panel.rows)
     height = 2.0 + 1.6 * n if n > 1 else 3.6
     fig, axes = plt.subplots(n, 1, sharex=True, figsize=(7.5, height), squeeze=False)
@@ -75,7 +76,7 @@ def _panel_figure(plt, run: RunData, panel: Panel):
     return fig
 
 
-def _path_figure(plt, run: RunData):
+def _path_figure(plt, run: SimResult):
     fr = run.frame
     w = WORLD_AXES[fr]
     fig = plt.figure(figsize=(6.5, 6.0))
@@ -102,14 +103,14 @@ def figure_specs(result):
 
     Parameters
     ----------
-    result : SimResult, RunData or path of a run folder
+    result : SimResult or path of a run folder
 
     Returns
     -------
     list of (str, callable)
         Each builder takes the ``matplotlib.pyplot`` module and returns a Figure.
     """
-    run = as_run(result)
+    run = as_result(result)
     specs = [(p.stem, (lambda plt, p=p: _panel_figure(plt, run, p))) for p in panels(run)]
     specs.insert(1, ("path3d", lambda plt: _path_figure(plt, run)))
     return specs
@@ -120,7 +121,7 @@ def write_figures(result, folder, fmt: str = "png") -> list[Path]:
 
     Parameters
     ----------
-    result : SimResult, RunData or path of a run folder
+    result : SimResult or path of a run folder
         The flight.
     folder : str or Path
         Output folder (created if needed).

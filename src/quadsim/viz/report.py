@@ -18,7 +18,8 @@ import numpy as np
 
 from quadsim.viz.plots import COLORS
 from quadsim.io.results import write_text_atomic
-from quadsim.viz.rundata import RunData, as_run
+from quadsim.io.results import as_result
+from quadsim.sim.result import SimResult
 from quadsim.viz.series import WORLD_AXES, Panel, panels, title
 
 #: File name of the report inside a run folder.
@@ -31,7 +32,7 @@ def _stride(n: int) -> int:
     return max(1, int(np.ceil(n / _MAX_POINTS)))
 
 
-def _panel_figure(run: RunData, panel: Panel, idx: np.ndarray):
+def _panel_figure(run: SimResult, panel: Panel, idx: np.ndarray):
     import plotly.graph_objects as go
     from plotly.subplots import make_subplots
 
@@ -52,7 +53,7 @@ def _panel_figure(run: RunData, panel: Panel, idx: np.ndarray):
     return fig
 
 
-def _path_figure(run: RunData, idx: np.ndarray):
+def _path_figure(run: SimResult, idx: np.ndarray):
     import plotly.graph_objects as go
 
     w = WORLD_AXES[run.frame]
@@ -145,7 +146,7 @@ def report_html(run) -> str:
 
     Parameters
     ----------
-    run : RunData, SimResult or path of a run folder
+    run : SimResult or path of a run folder
 
     Returns
     -------
@@ -154,7 +155,7 @@ def report_html(run) -> str:
     """
     import plotly
 
-    run = as_run(run)
+    run = as_result(run)
     idx = np.arange(0, len(run.t), _stride(len(run.t)))
     if idx[-1] != len(run.t) - 1:
         idx = np.append(idx, len(run.t) - 1)
@@ -166,8 +167,8 @@ def report_html(run) -> str:
                      fig.to_html(full_html=False, include_plotlyjs=(i == 0), include_mathjax=False,
                                  div_id=f"plot-{stem}", config=_PLOTLY_CONFIG) + "</div></section>")
     status_cls = "status-completed" if run.completed else "status-other"
-    s = run.summary
-    facts = [("status", f'<span class="{status_cls}">{html.escape(run.status)}</span>'
+    s = run.summary()
+    facts = [("status", f'<span class="{status_cls}">{html.escape(run.status.label)}</span>'
               + (f" ({html.escape(run.reason)})" if run.reason else "")),
              ("frame", f"{run.frame} (world {', '.join(WORLD_AXES[run.frame])})"),
              ("final time", f"{float(run.t[-1]):.6g} s"), ("rows", str(len(run.t))),
@@ -198,7 +199,7 @@ def write_report(run, out_dir=None) -> Path:
 
     Parameters
     ----------
-    run : RunData, SimResult or path of a run folder
+    run : SimResult or path of a run folder
         The flight. A folder path is read (``summary.json``, ``trajectory.*``).
     out_dir : str or Path, optional
         Where to write ``report.html``; default the run's own folder (required for a SimResult).
@@ -215,7 +216,7 @@ def write_report(run, out_dir=None) -> Path:
     ValueError
         No ``out_dir`` and the run has no folder.
     """
-    data = as_run(run)
+    data = as_result(run)
     folder = Path(out_dir) if out_dir is not None else data.folder
     if folder is None:
         raise ValueError("out_dir is required for a run that was not read from a folder")

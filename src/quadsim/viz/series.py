@@ -13,7 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quadsim.viz.rundata import REF_POSITION, REF_YAW, RunData, wrap_pi
+from quadsim.sim.result import REF_POSITION, REF_YAW, SimResult
+from quadsim.viz.geometry import wrap_pi
 
 #: World axis names of each frame (model-spec 1.2, 1.6).
 WORLD_AXES = {"NED": ("north", "east", "down"), "ENU": ("east", "north", "up")}
@@ -53,7 +54,7 @@ def world_label(frame: str, i: int, prefix: str = "", unit: str = "m") -> str:
     return f"{prefix}{'xyz'[i]} ({WORLD_AXES[frame][i]}) [{unit}]"
 
 
-def panels(run: RunData) -> list[Panel]:
+def panels(run: SimResult) -> list[Panel]:
     """Every time-history panel of a run, in display order.
 
     Position, velocity, ZYX Euler angles [deg], body rates, rotor speeds; then commands (when
@@ -61,7 +62,7 @@ def panels(run: RunData) -> list[Panel]:
 
     Parameters
     ----------
-    run : RunData
+    run : SimResult
 
     Returns
     -------
@@ -91,7 +92,7 @@ def panels(run: RunData) -> list[Panel]:
     return out
 
 
-def _tracking(run: RunData) -> list[Panel]:
+def _tracking(run: SimResult) -> list[Panel]:
     fr = run.frame
     rows, err_rows = [], []
     for i, c in enumerate("xyz"):
@@ -109,7 +110,7 @@ def _tracking(run: RunData) -> list[Panel]:
             Panel("tracking_error", f"tracking error, {fr}", tuple(err_rows))]
 
 
-def title(run: RunData, what: str) -> str:
+def title(run: SimResult, what: str) -> str:
     """Figure title: scenario name, what, and the status of a run that stopped early."""
-    tail = "" if run.completed else f" ({run.status})"
+    tail = "" if run.completed else f" ({run.status.label})"
     return f"{run.name}: {what}{tail}"

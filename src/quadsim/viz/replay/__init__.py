@@ -29,7 +29,9 @@ from typing import Any, Iterable
 import numpy as np
 
 from quadsim.io.results import write_text_atomic
-from quadsim.viz.rundata import REF_POSITION, RunData, as_run, vehicle_geometry
+from quadsim.io.results import as_result
+from quadsim.sim.result import REF_POSITION, SimResult
+from quadsim.viz.geometry import vehicle_geometry
 from quadsim.viz.series import panels
 
 STATIC = Path(__file__).parent / "static"
@@ -44,10 +46,10 @@ _CONTENT_TYPES = {".js": "text/javascript; charset=utf-8", ".css": "text/css; ch
                   ".html": "text/html; charset=utf-8", ".json": "application/json", ".txt": "text/plain"}
 
 
-def _runs(runs) -> list[RunData]:
-    if isinstance(runs, (str, Path, RunData)) or not isinstance(runs, Iterable):
+def _runs(runs) -> list[SimResult]:
+    if isinstance(runs, (str, Path, SimResult)) or not isinstance(runs, Iterable):
         runs = [runs]
-    out = [as_run(r) for r in runs]
+    out = [as_result(r) for r in runs]
     if not out:
         raise ValueError("no runs to replay")
     return out
@@ -65,7 +67,7 @@ def _indices(n: int, max_samples: int) -> np.ndarray:
     return idx if idx[-1] == n - 1 else np.append(idx, n - 1)
 
 
-def _run_payload(run: RunData, label: str, max_samples: int) -> dict[str, Any]:
+def _run_payload(run: SimResult, label: str, max_samples: int) -> dict[str, Any]:
     idx = _indices(len(run.t), max_samples)
     geom = vehicle_geometry(run.scenario, run.frame)
     nr = run.n_rotors
@@ -73,7 +75,7 @@ def _run_payload(run: RunData, label: str, max_samples: int) -> dict[str, Any]:
              else np.zeros((len(idx), 0)))
     ref = (np.stack([run[c][idx] for c in REF_POSITION], axis=1) if run.has_reference else None)
     return {
-        "name": run.name, "label": label, "frame": run.frame, "status": run.status, "reason": run.reason,
+        "name": run.name, "label": label, "frame": run.frame, "status": run.status.label, "reason": run.reason,
         "t": _numbers(run.t[idx]),
         "pos": _numbers(np.stack([run["x"], run["y"], run["z"]], axis=1)[idx]),
         "quat": _numbers(np.stack([run["qw"], run["qx"], run["qy"], run["qz"]], axis=1)[idx]),
@@ -89,7 +91,7 @@ def _run_payload(run: RunData, label: str, max_samples: int) -> dict[str, Any]:
     }
 
 
-def _labels(runs: list[RunData]) -> list[str]:
+def _labels(runs: list[SimResult]) -> list[str]:
     labels = [r.name for r in runs]
     if len(set(labels)) < len(labels):  # same scenario twice: tell them apart by folder
         labels = [f"{r.name} [{r.folder.name if r.folder else i + 1}]" for i, r in enumerate(runs)]
@@ -103,7 +105,7 @@ def replay_payload(runs, max_samples: int = MAX_SAMPLES) -> dict[str, Any]:
 
     Parameters
     ----------
-    runs : run folder path, SimResult, RunData, or a sequence of them
+    runs : run folder path, SimResult, or a sequence of them
         The flights to replay together.
     max_samples : int, optional
         Most samples per run (longer runs are strided, first and last rows kept).
@@ -155,7 +157,7 @@ def replay_html(runs, standalone: bool = True, max_samples: int = MAX_SAMPLES) -
 
     Parameters
     ----------
-    runs : run folder path, SimResult, RunData, or a sequence of them
+    runs : run folder path, SimResult, or a sequence of them
         The flights.
     standalone : bool, optional
         True: every script inlined (three.js as ``data:`` URLs in the import map), the file
@@ -192,7 +194,7 @@ def export_replay(runs, path, max_samples: int = MAX_SAMPLES) -> Path:
 
     Parameters
     ----------
-    runs : run folder path, SimResult, RunData, or a sequence of them
+    runs : run folder path, SimResult, or a sequence of them
         The flights.
     path : str or Path
         The HTML file to write (its folder is created if needed).
@@ -220,7 +222,7 @@ class ReplayServer:
 
     Parameters
     ----------
-    runs : run folder path, SimResult, RunData, or a sequence of them
+    runs : run folder path, SimResult, or a sequence of them
         The flights (read once, when the server is made).
     port : int, optional
         TCP port; 0 (default) lets the system choose a free one (see :attr:`port`).

@@ -1,4 +1,4 @@
-"""From a validated :class:`~quadsim.io.scenario.Scenario` to model objects, in NED/FRD.
+"""From a validated :class:`~quadsim.io.scenario.Scenario` to the plant: vehicle, command, state, effects.
 
 This is the edge where the scenario's frame (NED/FRD or ENU/FLU, spec 1.6) is converted: rotor
 positions, the initial state. Everything below works in NED/FRD only.
@@ -10,47 +10,17 @@ import math
 
 import numpy as np
 
+from quadsim.io.errors import ScenarioError
 from quadsim.model.frames import Frame, body_vectors, euler_angles, world_vectors
 from quadsim.model import effects as fxm
 from quadsim.model.effects import Effects
 from quadsim.model.inputs import InputKind, RotorCommand, throttle_to_command
 from quadsim.model.params import VehicleParams
 from quadsim.model.rotation import quat_from_euler, rot_from_euler
-from quadsim.model.rotor import COAX_SPACING, RotorSet, allocate, default_axes, standard_layout
+from quadsim.assemble.sensors import TURBULENCE_STREAM, ground_z_ned, random_stream
+from quadsim.io.vehicle import build_rotors
+from quadsim.model.rotor import allocate
 from quadsim.model.state import NX_EULER, NX_QUAT, AttitudeModel
-
-
-def build_rotors(vehicle, frame: str) -> RotorSet:
-    """Rotor set in FRD from ``[vehicle]``: a standard layout or explicit ``[[vehicle.rotors]]``.
-
-    Standard layouts are physical (front, right, ... numbered clockwise from above), so they do
-    not depend on the frame; explicit positions are read in the scenario's body axes.
-    """
-    axes = None
-    if vehicle.rotors is None:
-        spacing = vehicle.coax_spacing if vehicle.coax_spacing is not None else COAX_SPACING
-        p_B, spin = standard_layout(vehicle.layout, vehicle.arm_length, spacing)
-        n = len(spin)
-        k_F = np.full(n, vehicle.thrust_coefficient, dtype=float)
-        k_M = np.full(n, vehicle.torque_coefficient, dtype=float)
-    else:
-        p_B = body_vectors(np.array([r.position for r in vehicle.rotors], dtype=float), Frame(frame))
-        spin = np.array([r.spin for r in vehicle.rotors], dtype=float)
-        k_F = np.array([vehicle.thrust_coefficient if r.thrust_coefficient is None else r.thrust_coefficient
-                        for r in vehicle.rotors], dtype=float)
-        k_M = np.array([vehicle.torque_coefficient if r.torque_coefficient is None else r.torque_coefficient
-                        for r in vehicle.rotors], dtype=float)
-        if any(r.axis is not None for r in vehicle.rotors):
-            axes = default_axes(len(vehicle.rotors))
-            for i, r in enumerate(vehicle.rotors):
-                if r.axis is not None:
-                    a = body_vectors(np.array(r.axis, dtype=float), Frame(frame))
-                    axes[i] = a / np.linalg.norm(a)
-    if vehicle.spin is not None:
-        spin = np.array(vehicle.spin, dtype=float)
-    if getattr(vehicle, "com_offset", None) is not None:  # positions relative to the centre of mass
-        p_B = p_B - body_vectors(np.array(vehicle.com_offset, dtype=float), Frame(frame))
-    return RotorSet(p_BRi_B=p_B, spin=spin, k_F=k_F, k_M=k_M, axis_B=axes)
 
 
 def inertia_matrix(inertia, frame: str) -> np.ndarray:
@@ -106,8 +76,6 @@ def build_command(scenario, params: VehicleParams) -> RotorCommand:
     if inp.hover:
         omega_sq = allocate(np.array([params.hover_thrust, 0.0, 0.0, 0.0]), params.rotors.mixer)
         if np.any(omega_sq < 0):
-            from quadsim.io.errors import ScenarioError
-
             raise ScenarioError("input.hover", "this rotor geometry cannot hover with every rotor turning")
         return RotorCommand(times=[0.0], values=[np.sqrt(omega_sq)], kind=InputKind.ROTOR_SPEED)
     if inp.throttle is not None:
@@ -129,18 +97,6 @@ def time_grid(duration: float, dt: float) -> np.ndarray:
     t = np.arange(n + 1, dtype=float) * dt
     t[-1] = duration
     return t
-
-
-def ground_z_ned(scenario) -> float:
-    """NED z [m] of the ground plane of ``[ground]`` (its ``level`` is in the scenario's world axes)."""
-    g = scenario.ground
-    return float(g.level) if Frame(scenario.simulation.frame) is Frame.NED else -float(g.level)
-
-
-def random_stream(scenario, stream: int) -> np.random.Generator:
-    """The scenario's random stream ``stream`` (1 turbulence, 2 IMU, 3 mocap): ``default_rng([seed, stream])``."""
-    seed = 0 if scenario.seed is None else int(scenario.seed)
-    return np.random.default_rng([seed, stream])
 
 
 def build_effects(scenario, params: VehicleParams) -> Effects:
@@ -194,7 +150,7 @@ def build_effects(scenario, params: VehicleParams) -> Effects:
             V = tb.airspeed if tb.airspeed is not None else float(np.linalg.norm(mean))
             n = int(math.ceil(sim.duration / tb.sample_time)) + 2
             heading = math.atan2(mean[1], mean[0]) if math.hypot(mean[0], mean[1]) > 0 else 0.0
-            TURB = dryden_series(random_stream(scenario, 1), n, tb.sample_time, sigma, length, V, heading)
+            TURB = dryden_series(random_stream(scenario, TURBULENCE_STREAM), n, tb.sample_time, sigma, length, V, heading)
             EP[fxm.EP_TURB_DT] = tb.sample_time
     g = scenario.ground
     if g is not None:

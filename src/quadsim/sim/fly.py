@@ -1,0 +1,110 @@
+"""Fly a :class:`~quadsim.sim.setup.Setup` and make its :class:`~quadsim.sim.result.SimResult`.
+
+The one place where a plant is flown, open or closed loop: :func:`fly` runs the integrator
+(:mod:`quadsim.sim.openloop`) or the closed loop (:mod:`quadsim.sim.closedloop`) and
+:func:`make_result` turns the states into the result table in the scenario's frame, with the
+events, the sensor tables and (closed loop) the reference columns and metrics.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import time
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+
+from quadsim._version import __version__
+from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
+from quadsim.model.dynamics import EULER_COS_PITCH_MIN
+from quadsim.model.frames import Frame, world_vectors, yaw_angles
+from quadsim.model.inputs import rotor_speeds_at
+from quadsim.model.state import state_size
+from quadsim.sim.closedloop import run_setup_commands
+from quadsim.sim.columns import trajectory_table
+from quadsim.sim.events import run_events
+from quadsim.sim.metrics import REF_COLUMNS, evaluate
+from quadsim.sim.openloop import simulate_open_loop
+from quadsim.sim.result import SimResult, column_names, column_units
+from quadsim.sim.sensors import sample_sensors
+from quadsim.sim.setup import Setup
+from quadsim.traj import RefKind
+
+#: Units of the reference columns of a closed-loop result.
+REF_UNITS = {"x_ref": "m", "y_ref": "m", "z_ref": "m", "yaw_ref": "rad"}
+
+
+def fly(setup: Setup, progress: Callable[[float], None] | None = None, controller=None) -> SimResult:
+    """Fly ``setup`` and return its result (in the setup's frame).
+
+    Parameters
+    ----------
+    setup : Setup
+        From :func:`quadsim.assemble.assemble`.
+    progress : callable, optional
+        Called with the simulated time [s] as the run advances (open loop).
+    controller : Controller, optional
+        A Python controller flown instead of the setup's built-in one (closed loop only; see
+        :func:`quadsim.assemble.with_user_controller` for the setup it needs).
+    """
+    start = time.perf_counter()
+    if setup.control is None:
+        status, X, reason = simulate_open_loop(setup.plant, setup.x0, setup.model, setup.command, setup.t_grid,
+                                               setup.integrator, setup.rtol, setup.atol, progress, setup.effects)
+        wall = time.perf_counter() - start
+        t = setup.t_grid[: len(X)]
+        nb = state_size(setup.model)
+        if X.shape[1] > nb:  # motor dynamics: the rotor speeds are states
+            omega = np.ascontiguousarray(X[:, nb:])
+        else:
+            omega = rotor_speeds_at(setup.command, setup.plant.rotors.k_F, t)
+        cmd = (setup.command.times, setup.command.values, int(setup.command.kind))
+        return make_result(setup, status, reason, X, omega, wall, lambda i: cmd)
+    status, last, X, REF, OMEGA, SAT, WCMD = run_setup_commands(setup, setup.integrator, controller)
+    wall = time.perf_counter() - start
+    k = last + 1
+    t_stop = float(setup.t_grid[min(k, len(setup.t_grid) - 1)])
+    reason = ""
+    if status is RunStatus.DIVERGED:
+        reason = diverged_reason(t_stop)
+    elif status is RunStatus.SINGULAR:
+        reason = singular_reason(t_stop, EULER_COS_PITCH_MIN)
+    zero = np.zeros(1)
+    return make_result(setup, status, reason, X[:k], OMEGA[:k], wall,
+                       lambda i: (zero, np.ascontiguousarray(WCMD[i:i + 1]), 0), REF[:k])
+
+
+def make_result(setup: Setup, status: RunStatus, reason: str, X: np.ndarray, omega: np.ndarray, wall: float,
+                command_at: Callable[[int], tuple], REF: np.ndarray | None = None) -> SimResult:
+    """The result of a run of ``setup`` from its states ``X`` (k, nx) and rotor speeds ``omega`` (k, N), NED.
+
+    ``command_at(i)`` gives the rotor command table in force at row ``i`` (for the IMU's
+    specific force); ``REF`` (k, 4) is the closed loop's reference (x, y, z [m], yaw [rad], NED).
+    """
+    k = X.shape[0]
+    t = setup.t_grid[:k]
+    n = setup.plant.rotors.n
+    table = trajectory_table(t, X[:, : state_size(setup.model)], setup.model, omega, setup.frame)
+    columns, units = column_names(n), column_units(n)
+    if REF is not None:
+        table = np.column_stack([table, world_vectors(REF[:, :3], setup.frame), yaw_angles(REF[:, 3], setup.frame)])
+        columns = columns + REF_COLUMNS
+        units.update(REF_UNITS)
+    extra: dict[str, Any] = {}
+    if setup.effects.on:
+        extra["events"] = run_events(setup.events, t, X, setup.model)
+    if setup.sensors is not None:
+        extra["sensors"] = sample_sensors(setup, t, X, command_at)
+    result = SimResult(
+        data=table, columns=columns, units=units, status=status, reason=reason, frame=setup.frame.value,
+        attitude_model=setup.model.name.lower(), integrator=setup.integrator, dt=setup.dt, duration=setup.duration,
+        steps=k - 1, wall_time_s=wall, scenario=setup.scenario, scenario_hash=setup.scenario_hash,
+        version=__version__, **extra)
+    c = setup.control
+    if c is None:
+        return result
+    metrics, violations = evaluate(result, c.limits, c.omega_min, c.omega_max, c.omega_hover,
+                                   steps=c.reference.kind is RefKind.STEPS)
+    metrics["limits_violated"] = float(len(violations))
+    return dataclasses.replace(result, metrics=metrics, violations=tuple(violations))
