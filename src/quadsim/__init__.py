@@ -15,7 +15,7 @@ Names are imported on first use, so that ``import quadsim`` (and every CLI start
 from __future__ import annotations
 
 import importlib
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from quadsim._version import __version__
 
@@ -55,6 +55,25 @@ _EXPORTS = {
     "TransferFunction": ("quadsim.analysis.transfer", "TransferFunction"),
     "transfer_function": ("quadsim.analysis.transfer", "transfer_function"),
 }
+
+if TYPE_CHECKING:  # the same names for type checkers and IDEs; at run time they load on first use
+    from quadsim.analysis.linearize import LinearModel, linearize
+    from quadsim.analysis.transfer import TransferFunction, transfer_function
+    from quadsim.analysis.trim import OperatingPoint, TrimCondition, hover, trim
+    from quadsim.assemble import assemble
+    from quadsim.assemble.plant import build_params as vehicle_params
+    from quadsim.control import BuiltinController, Controller
+    from quadsim.integrate.status import RunStatus
+    from quadsim.io.errors import ScenarioError
+    from quadsim.io.results import read_results, write_results
+    from quadsim.io.scenario import Scenario, builtin_names, load_scenario
+    from quadsim.run import simulate, simulate_batch, simulate_closed_batch
+    from quadsim.sim.batch import BatchResult
+    from quadsim.sim.closed_batch import ClosedBatchResult
+    from quadsim.sim.fly import fly
+    from quadsim.sim.metrics import closed_loop_violations
+    from quadsim.sim.result import SimResult
+    from quadsim.sim.setup import Setup
 
 __all__ = ["__version__", *sorted(_EXPORTS)]
 
