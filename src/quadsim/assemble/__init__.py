@@ -76,7 +76,7 @@ def assemble(scenario, folder: Path | None = None) -> Setup:
                      scenario_hash=provenance_hash(provenance), **common)
     spec = scenario.closed_loop_spec()
     plant = plant_vehicle(params, spec)
-    control = control_setup(scenario, spec, params, folder)
+    control = control_setup(scenario, spec, params, len(common["t_grid"]) - 1, folder)
     effects = build_effects(scenario, plant)
     if effects.motor_states:  # motors start at the given speeds, else at the nominal hover speed
         w0 = (effects.initial_speeds if effects.initial_speeds is not None

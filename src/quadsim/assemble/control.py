@@ -107,10 +107,12 @@ def build_reference(spec, frame: Frame, folder: Path | None = None) -> Reference
                    P @ np.asarray(ph, float), r.speed, r.ramp_time, yaw, label=f"{r.type}, {r.speed:g} m/s")
     return ref
 
-def control_setup(scenario, spec: ClosedLoopSpec, params: VehicleParams, folder: Path | None = None) -> ControlSetup:
+def control_setup(scenario, spec: ClosedLoopSpec, params: VehicleParams, n_steps: int,
+                  folder: Path | None = None) -> ControlSetup:
     """Controller (default gains overridden by the spec), reference, allocation and limits of ``spec``.
 
-    ``params`` is the scenario's vehicle (the nominal one is derived from it and the spec).
+    ``params`` is the scenario's vehicle (the nominal one is derived from it and the spec);
+    ``n_steps`` the physics steps of the run (for the motion-capture samples fed to the controller).
     """
     sim = scenario.simulation
     frame = Frame(sim.frame)
@@ -134,7 +136,6 @@ def control_setup(scenario, spec: ClosedLoopSpec, params: VehicleParams, folder:
     sn = scenario.sensors
     if sn is not None and sn.feed_controller:
         every = int(round(1.0 / (sn.mocap.rate_hz * sim.dt)))
-        n_steps = int(math.ceil(sim.duration / sim.dt - 1e-9))
         rng = random_stream(scenario, MOCAP_STREAM)  # the samples sensors_mocap.csv gets (same stream, same order)
         mocap = np.column_stack(mocap_noise(rng, mocap_setup(sn.mocap), n_steps // every + 1))
     return ControlSetup(
