@@ -1,8 +1,7 @@
 """``quadsim bench``: speed figures measured on this machine, with ratios against baselines
 run in the same invocation (a C reference of the same RK4 model, and RotorPy when installed).
 
-Every case runs in its own subprocess (``python -m quadsim.benchmark CASE ...``) so that its peak
-resident memory is its own; timings are the median of repeated runs after a warm-up run that
+Every case runs in its own subprocess (:func:`child`) so that its peak resident memory is its own; timings are the median of repeated runs after a warm-up run that
 triggers (cached) compilation. Figures are vehicle-steps per second.
 """
 
@@ -157,21 +156,23 @@ CASES = {
 }
 
 
-def _child(argv: list[str]) -> int:
-    case, n, steps, repeats = argv[0], int(argv[1]), int(argv[2]), int(argv[3])
+def child(case: str, n: int, steps: int, repeats: int) -> None:
+    """Run one case in this process and print its JSON line: ``{seconds, note, peak_rss_mb}`` or ``{error}``.
+
+    What :func:`run` starts in a fresh subprocess for each case.
+    """
     try:
         seconds, note = CASES[case](n, steps, repeats)
     except Exception as exc:  # noqa: BLE001 - reported as a row note, never a traceback
         print(json.dumps({"error": f"{type(exc).__name__}: {exc}"}))
-        return 0
+        return
     rss = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0
     print(json.dumps({"seconds": seconds, "note": note, "peak_rss_mb": rss}))
-    return 0
 
 
 def _run_child(case: str, n: int, steps: int, repeats: int) -> Row:
-    proc = subprocess.run([sys.executable, "-m", "quadsim.benchmark", "--child", case, str(n), str(steps), str(repeats)],
-                          capture_output=True, text=True)
+    code = f"from quadsim.benchmark import child; child({case!r}, {int(n)}, {int(steps)}, {int(repeats)})"
+    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     try:
         out = json.loads(proc.stdout.strip().splitlines()[-1])
     except (IndexError, json.JSONDecodeError):
@@ -289,20 +290,13 @@ def format_table(rows: list[Row]) -> str:
     return "\n".join(lines)
 
 
-def main(argv: list[str] | None = None) -> int:
-    """``python -m quadsim.benchmark --child CASE N STEPS REPEATS`` (used by ``quadsim bench``)."""
-    argv = sys.argv[1:] if argv is None else argv
-    if argv and argv[0] == "--child":
-        return _child(argv[1:])
-    rows = run(quick="--quick" in argv)
-    print(format_table(rows))
-    return 0
-
-
 def rows_as_json(rows: list[Row]) -> list[dict]:
     """JSON rows ``{case, n_vehicles, steps, seconds, vehicle_steps_per_s, peak_rss_mb, note}``."""
     return [{k: (None if isinstance(v, float) and v != v else v) for k, v in asdict(r).items()} for r in rows]
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def write_json(rows: list[Row], path: str | Path) -> Path:
+    """Write :func:`rows_as_json` to ``path`` (indented JSON); returns the path."""
+    path = Path(path)
+    path.write_text(json.dumps(rows_as_json(rows), indent=2) + "\n")
+    return path

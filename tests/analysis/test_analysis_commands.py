@@ -9,7 +9,8 @@ import math
 import numpy as np
 import pytest
 
-from quadsim.analysis.commands import main, register
+from quadsim.cli import main
+from quadsim.cli.analysis import register
 
 
 def run(capsys, *argv):

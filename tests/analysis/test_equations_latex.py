@@ -60,7 +60,7 @@ def test_equation_document_formats(make_vehicle):
 
 
 def test_katex_renders_the_linearize_latex_output(capsys):
-    from quadsim.analysis.commands import main
+    from quadsim.cli import main
 
     assert main(["linearize", "--vehicle", "os4", "--format", "latex"]) == 0
     lines = [ln for ln in capsys.readouterr().out.splitlines() if ln and not ln.startswith("%")]

@@ -8,9 +8,9 @@ import pytest
 import quadsim
 
 from quadsim.io.errors import ScenarioError
-from quadsim.sim.fly_closed import (closed_loop_violations, compare_controllers,
-                                    simulate_closed_loop)
+from quadsim.sim.fly_closed import closed_loop_violations, simulate_closed_loop
 from quadsim.traj import setpoint
+from quadsim.viz.compare import compare_controllers
 
 from control_helpers import OMEGA_MAX, fly
 

@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from quadsim.sweep import SweepError, load_sweep, run_sweep
-from quadsim.sweep.commands import main as sweep_main
+from quadsim.cli import main as quadsim_main
 from quadsim.sweep.dataset import RUNS_DIR, read_runs
 
 from .conftest import N_DRAWS, RUN_TIMEOUT_S, START_TIMEOUT_S, stop_process, write_sweep
@@ -59,7 +59,7 @@ def test_rerunning_a_finished_sweep_recomputes_nothing(reference, dask_cluster, 
     outcome = run_sweep(load_sweep(path), out, scheduler=dask_cluster)
     assert outcome.already_complete and outcome.n_computed == 0
     assert {p: p.stat().st_mtime_ns for p in (out / RUNS_DIR).glob("*.parquet")} == parts
-    assert sweep_main([str(path), "-o", str(out)]) == 0  # the CLI says so too, without a cluster
+    assert quadsim_main(["sweep", str(path), "-o", str(out)]) == 0  # the CLI says so too, without a cluster
     assert "already complete" in capsys.readouterr().out
     assert _rows(out).equals(rows)
 
@@ -69,7 +69,7 @@ def test_a_different_sweep_or_an_unfinished_one_is_refused(reference, tmp_path, 
     other = write_sweep(tmp_path / "other", n_draws=N_DRAWS, duration=0.5)
     with pytest.raises(SweepError, match="holds a different sweep"):
         run_sweep(load_sweep(other), out)
-    assert sweep_main([str(other), "-o", str(out), "-q"]) == 2
+    assert quadsim_main(["sweep", str(other), "-o", str(out), "-q"]) == 2
     assert "holds a different sweep" in capsys.readouterr().err
     with pytest.raises(SweepError, match="no sweep.json"):
         run_sweep(None, tmp_path / "nothing", resume=True)
@@ -110,7 +110,7 @@ def test_ctrl_c_keeps_the_parts_and_resume_completes_only_the_missing_runs(refer
     path, _, ref_rows, _ = reference
     out = tmp_path / "out"
     # the default execution: a LocalCluster started (and stopped) by the command itself
-    cmd = [sys.executable, "-m", "quadsim.sweep.commands", str(path), "-o", str(out), "--workers", "2",
+    cmd = [sys.executable, "-m", "quadsim.cli", "sweep", str(path), "-o", str(out), "--workers", "2",
            "--runs-per-task", "50"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
@@ -138,7 +138,7 @@ def test_ctrl_c_keeps_the_parts_and_resume_completes_only_the_missing_runs(refer
 def test_threads_only_cluster_gives_the_same_rows(reference, tmp_path):
     path, _, ref_rows, _ = reference
     out = tmp_path / "out"
-    assert sweep_main([str(path), "-o", str(out), "--scheduler", "threads", "--workers", "2", "-q"]) == 0
+    assert quadsim_main(["sweep", str(path), "-o", str(out), "--scheduler", "threads", "--workers", "2", "-q"]) == 0
     _assert_same_rows(out, ref_rows)
 
 
@@ -153,7 +153,7 @@ def test_report_rebuilds_summary_and_figures_without_simulating(reference, tmp_p
     import quadsim.sweep.montecarlo as mc
 
     monkeypatch.setattr(mc, "run_group", lambda *a, **k: pytest.fail("--report must not simulate"))
-    assert sweep_main(["--report", str(copy)]) == 0
+    assert quadsim_main(["sweep", "--report", str(copy)]) == 0
     assert json.loads((copy / "summary.json").read_text()) == json.loads((out / "summary.json").read_text())
     assert (copy / "figures" / "scatter.png").exists()
 
@@ -163,7 +163,7 @@ def test_ten_thousand_run_sweep_on_the_local_cluster(tmp_path, capfd):
     path = write_sweep(tmp_path, n_draws=5000, duration=2.0)
     out = tmp_path / "out"
     start = time.perf_counter()
-    assert sweep_main([str(path), "-o", str(out), "--workers", "2"]) == 0
+    assert quadsim_main(["sweep", str(path), "-o", str(out), "--workers", "2"]) == 0
     wall = time.perf_counter() - start
     assert len(_rows(out)) == 10_000
     err = capfd.readouterr().err

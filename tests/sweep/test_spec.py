@@ -10,7 +10,7 @@ import pytest
 
 from quadsim.io.overrides import parse_value
 from quadsim.sweep import SweepError, load_sweep, run_seed, run_values
-from quadsim.sweep.commands import main as sweep_main
+from quadsim.cli import main as quadsim_main
 from quadsim.sweep.spec import toml_literal
 
 from .conftest import write_sweep
@@ -77,7 +77,7 @@ def test_bad_sweep_files_name_the_key(tmp_path, text, key, reason):
 def test_cli_bad_sweep_is_one_line_exit_2_nothing_written(tmp_path, capsys):
     path = write_sweep(tmp_path, text=BRIEF_SHAPE.replace("distribution", "distrbution"))
     out = tmp_path / "out"
-    assert sweep_main([str(path), "-o", str(out), "-q"]) == 2
+    assert quadsim_main(["sweep", str(path), "-o", str(out), "-q"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "vary[0].distrbution: unknown key (did you mean 'distribution'?)" in err[0]
     assert not out.exists()

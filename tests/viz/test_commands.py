@@ -1,4 +1,4 @@
-"""The `report` and `view` subcommands (register(subparsers)), run as a user runs them."""
+"""The `report` and `view` subcommands (quadsim.cli.viz.register), run as a user runs them."""
 
 from __future__ import annotations
 
@@ -13,9 +13,10 @@ import urllib.request
 
 import pytest
 
-from quadsim.viz.commands import add_fly_arguments, after_fly, register
+from quadsim.cli import build_parser
+from quadsim.cli.viz import register, view_command
 
-CMD = [sys.executable, "-m", "quadsim.viz.commands"]
+CMD = [sys.executable, "-m", "quadsim.cli"]
 
 
 def _run(*argv):
@@ -71,8 +72,6 @@ def test_view_export_writes_a_standalone_file(medke6, circle, tmp_path, capsys):
 
 
 def test_view_serves_until_stopped_in_process(medke6, capsys):
-    from quadsim.viz.commands import view_command
-
     parser = argparse.ArgumentParser()
     register(parser.add_subparsers(dest="command"))
     args = parser.parse_args(["view", str(medke6), "--no-browser"])
@@ -113,19 +112,27 @@ def test_view_subprocess_stops_on_ctrl_c(medke6):
             proc.wait()
 
 
-def test_fly_options_and_after_fly(tmp_path):
+def test_fly_report_and_figure_options(tmp_path):
     from quadsim.io.results import write_results
     from quadsim.io.scenario import load_scenario
     from quadsim.run import simulate
+    from quadsim.viz.report import write_report
 
-    parser = argparse.ArgumentParser()
-    add_fly_arguments(parser)
-    args = parser.parse_args(["--report", "--figures", "svg"])
+    parser = build_parser()
+    args = parser.parse_args(["fly", "medke-2", "--report", "--figures", "svg"])
     assert args.report and args.figures == "svg"
-    assert parser.parse_args([]).figures == "png"
+    assert parser.parse_args(["fly", "medke-2"]).figures == "png"
     with pytest.raises(SystemExit):
-        parser.parse_args(["--figures", "jpg"])
+        parser.parse_args(["fly", "medke-2", "--figures", "jpg"])
     result = simulate(load_scenario("medke-2"))
     write_results(result, tmp_path, figure_format=args.figures)
-    path = after_fly(result, tmp_path)
+    path = write_report(result, tmp_path)
     assert path == tmp_path / "report.html" and (tmp_path / "figures" / "position.svg").is_file()
+
+
+def test_report_to_a_file_in_a_new_folder(medke6, tmp_path):
+    from quadsim.viz.report import report_html, write_report_file
+
+    path = write_report_file(medke6, tmp_path / "a" / "b.html")
+    assert path == tmp_path / "a" / "b.html"
+    assert path.read_text(encoding="utf-8") == report_html(medke6)

@@ -223,3 +223,25 @@ def write_report(run, out_dir=None) -> Path:
     path = folder / REPORT_NAME
     write_text_atomic(path, report_html(data))
     return path
+
+
+def write_report_file(run, path) -> Path:
+    """Write the report of ``run`` to the file ``path`` (its folder is created if needed).
+
+    Parameters
+    ----------
+    run : RunData, SimResult or path of a run folder
+        The flight.
+    path : str or Path
+        The HTML file to write.
+
+    Returns
+    -------
+    Path
+        ``path``.
+    """
+    path = Path(path)
+    text = report_html(run)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    write_text_atomic(path, text)
+    return path

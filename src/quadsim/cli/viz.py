@@ -1,36 +1,15 @@
-"""CLI subcommands of the viz layer: ``quadsim report OUT`` and ``quadsim view OUT [OUT ...]``.
-
-The lead's ``cli.py`` calls :func:`register` with its subparsers object, and
-:func:`add_fly_arguments` / :func:`after_fly` for ``quadsim fly ... --report --figures FMT``.
-Handlers return exit codes; bad input is one line on stderr,
-``quadsim: error: <what>: <reason>``, exit 2, no traceback.
-"""
+"""``quadsim report OUT`` (one HTML page per run) and ``quadsim view OUT [OUT ...]`` (3D replay)."""
 
 from __future__ import annotations
 
-import sys
 import threading
 from pathlib import Path
 
-from quadsim.viz.plots import FIGURE_FORMATS
-
-EXIT_OK, EXIT_INPUT = 0, 2
-
-
-def _error(what: str, reason: str) -> int:
-    print(f"quadsim: error: {what}: {reason}", file=sys.stderr)
-    return EXIT_INPUT
+from quadsim.cli import EXIT_OK, fail
 
 
 def register(subparsers) -> None:
-    """Add the ``report`` and ``view`` subcommands.
-
-    Parameters
-    ----------
-    subparsers : argparse._SubParsersAction
-        What ``ArgumentParser.add_subparsers`` returned. Each subparser gets
-        ``set_defaults(handler=...)``: call ``args.handler(args)`` to run it (returns the exit code).
-    """
+    """Add ``report`` and ``view``."""
     rep = subparsers.add_parser("report", help="write OUT/report.html: one self-contained page with every plot",
                                 description="Write OUT/report.html for a run folder written by 'quadsim fly -o OUT': "
                                             "status, metrics, interactive plots, 3D path and scenario; "
@@ -51,19 +30,18 @@ def register(subparsers) -> None:
 
 def report_command(args) -> int:
     """``quadsim report OUT [-o FILE.html]``: write the report; 0, or 2 on bad input."""
-    from quadsim.viz.report import report_html, write_report
+    from quadsim.viz.report import write_report, write_report_file
     from quadsim.viz.rundata import RunFileError, load_run
 
     try:
         run = load_run(args.out)
     except RunFileError as exc:
-        return _error(exc.what, exc.reason)
-    if getattr(args, "output", None):
+        return fail(f"{exc.what}: {exc.reason}")
+    if args.output:
         path = Path(args.output)
         if path.is_dir():
-            return _error("-o", f"{path} is a folder; give a file name")
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_text(report_html(run), encoding="utf-8")
+            return fail(f"-o: {path} is a folder; give a file name")
+        write_report_file(run, path)
     else:
         path = write_report(run)
     print(f"wrote {path}")
@@ -85,18 +63,18 @@ def view_command(args, stop: threading.Event | None = None) -> int:
         if args.export:
             target = Path(args.export)
             if target.is_dir():
-                return _error("--export", f"{target} is a folder; give a file name")
+                return fail(f"--export: {target} is a folder; give a file name")
             export_replay(runs, target)
             print(f"wrote {target}")
             return EXIT_OK
         if not 0 <= args.port <= 65535:
-            return _error("--port", f"{args.port} is not in 0..65535")
+            return fail(f"--port: {args.port} is not in 0..65535")
         try:
             server = ReplayServer(runs, port=args.port)
         except OSError as exc:
-            return _error("--port", f"{args.port}: {exc.strerror or exc}")
+            return fail(f"--port: {args.port}: {exc.strerror or exc}")
     except RunFileError as exc:
-        return _error(exc.what, exc.reason)
+        return fail(f"{exc.what}: {exc.reason}")
     server.start()
     print(f"serving at {server.url.rstrip('/')} (Ctrl-C to stop)", flush=True)
     try:
@@ -112,51 +90,3 @@ def view_command(args, stop: threading.Event | None = None) -> int:
     finally:
         server.stop()
     return EXIT_OK
-
-
-def add_fly_arguments(fly_parser) -> None:
-    """Add ``--report`` and ``--figures {png,pdf,svg}`` to the ``fly`` subparser.
-
-    Parameters
-    ----------
-    fly_parser : argparse.ArgumentParser
-        The ``fly`` subcommand's parser.
-    """
-    fly_parser.add_argument("--report", action="store_true", help="also write OUT/report.html")
-    fly_parser.add_argument("--figures", choices=FIGURE_FORMATS, default="png",
-                            help="format of the static figures (default: png; pdf and svg are vector)")
-
-
-def after_fly(result, out) -> Path:
-    """Write ``OUT/report.html`` after ``quadsim fly --report`` wrote the run's files.
-
-    Parameters
-    ----------
-    result : SimResult
-        The flight just simulated (no need to read the files back).
-    out : str or Path
-        The run folder.
-
-    Returns
-    -------
-    Path
-        The report file.
-    """
-    from quadsim.viz.report import write_report
-    from quadsim.viz.rundata import RunData
-
-    return write_report(RunData.from_result(result), out)
-
-
-def _main(argv: list[str] | None = None) -> int:
-    """``python -m quadsim.viz.commands report|view ...`` (the same handlers, without cli.py)."""
-    import argparse
-
-    parser = argparse.ArgumentParser(prog="quadsim")
-    register(parser.add_subparsers(dest="command", required=True))
-    args = parser.parse_args(argv)
-    return args.handler(args)
-
-
-if __name__ == "__main__":
-    sys.exit(_main())

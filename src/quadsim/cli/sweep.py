@@ -1,4 +1,4 @@
-"""The ``quadsim sweep`` subcommand (and ``python -m quadsim.sweep.commands``, the same arguments).
+"""``quadsim sweep``: Monte Carlo and parameter studies on Dask.
 
 Forms::
 
@@ -7,21 +7,26 @@ Forms::
     quadsim sweep --resume OUT                    # the same, the sweep read from OUT/sweep.json
     quadsim sweep --report OUT                    # rebuild summary.json and figures from the dataset
 
-Exit codes: 0 done (failed runs are rows, not errors), 2 bad input (one line on stderr, nothing
-written), 130 interrupted (Ctrl-C: the parts written so far are kept; resume with ``--resume``).
+Exit codes: 0 done (failed runs are rows, not errors), 1 incomplete dataset, 2 bad input (one line
+on stderr, nothing written), 130 interrupted (Ctrl-C: the parts written so far are kept; resume
+with ``--resume``).
 """
 
 from __future__ import annotations
 
-import argparse
 import sys
 from pathlib import Path
 
-EXIT_OK, EXIT_INPUT, EXIT_INTERRUPTED = 0, 2, 130
+from quadsim.cli import EXIT_INTERRUPTED, EXIT_OK, fail
+
+EXIT_INCOMPLETE = 1  # the dataset misses or repeats runs
 
 
-def add_arguments(p: argparse.ArgumentParser) -> None:
-    """The arguments of ``quadsim sweep``."""
+def register(subparsers) -> None:
+    """Add ``sweep``."""
+    p = subparsers.add_parser("sweep", help="Monte Carlo and parameter studies on Dask (Parquet rows per run)",
+                              description="Run a sweep file (a base scenario and variations of its keys) on a "
+                                          "local or remote Dask cluster; rows go to OUT/runs.parquet.")
     p.add_argument("sweep", metavar="SWEEP", nargs="?",
                    help="a sweep TOML file (with --resume or --report alone: the output folder)")
     p.add_argument("-o", "--out", metavar="OUT", help="output folder (default: out/NAME of the sweep file)")
@@ -33,20 +38,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--resume", action="store_true", help="complete the missing runs of an interrupted sweep in OUT")
     p.add_argument("--report", action="store_true", help="rebuild OUT/summary.json and figures from the dataset")
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary line")
-
-
-def register(subparsers) -> None:
-    """Add ``sweep`` to an argparse subparsers object (``args.handler(args)`` runs it)."""
-    p = subparsers.add_parser("sweep", help="Monte Carlo and parameter studies on Dask (Parquet rows per run)",
-                              description="Run a sweep file (a base scenario and variations of its keys) on a "
-                                          "local or remote Dask cluster; rows go to OUT/runs.parquet.")
-    add_arguments(p)
     p.set_defaults(handler=sweep_command)
-
-
-def _error(exc) -> int:
-    print(f"quadsim: error: {exc}", file=sys.stderr)
-    return EXIT_INPUT
 
 
 def sweep_command(args) -> int:
@@ -55,24 +47,24 @@ def sweep_command(args) -> int:
     from quadsim.sweep.spec import SweepError, load_sweep
 
     if args.workers is not None and args.workers < 1:
-        return _error("--workers: must be >= 1")
+        return fail("--workers: must be >= 1")
     if args.runs_per_task is not None and args.runs_per_task < 1:
-        return _error("--runs-per-task: must be >= 1")
+        return fail("--runs-per-task: must be >= 1")
     if args.report:
         out = Path(args.out or args.sweep or "")
         if not str(out) or not out.is_dir():
-            return _error(f"--report: {out or 'OUT'}: not a folder (give the sweep's output folder)")
+            return fail(f"--report: {out or 'OUT'}: not a folder (give the sweep's output folder)")
         from quadsim.sweep.report import write_report
 
         try:
             summary = write_report(out)
         except SweepError as exc:
-            return _error(exc)
+            return fail(exc)
         if not args.quiet:
             print(f"report: {summary['n_rows']} of {summary['n_runs']} runs -> {out / 'summary.json'}, {out / 'figures'}")
         return EXIT_OK
     if args.sweep is None:
-        return _error("missing SWEEP (a sweep TOML file; see 'quadsim sweep --help')")
+        return fail("missing SWEEP (a sweep TOML file; see 'quadsim sweep --help')")
     sweep = None
     if args.resume and args.out is None:
         out = Path(args.sweep)
@@ -81,9 +73,9 @@ def sweep_command(args) -> int:
             sweep = load_sweep(args.sweep)
         except SweepError as exc:
             where = str(Path(args.sweep))
-            return _error(exc if exc.key == where or exc.key.startswith(where) else f"{where}: {exc}")
+            return fail(exc if exc.key == where or exc.key.startswith(where) else f"{where}: {exc}")
         except ScenarioError as exc:
-            return _error(exc)
+            return fail(exc)
         out = Path(args.out) if args.out else Path("out") / (sweep.spec.name or Path(args.sweep).stem)
     return _run(sweep, out, args)
 
@@ -118,13 +110,13 @@ def _run(sweep, out: Path, args) -> int:
         outcome = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
                             runs_per_task=args.runs_per_task, on_start=on_start, on_progress=on_progress)
     except SweepError as exc:
-        return _error(exc)
+        return fail(exc)
     except KeyboardInterrupt:
         if bar is not None:
             bar.close()
         return _interrupted(out)
     except OSError as exc:
-        return _error(f"-o: cannot write {out}: {exc.strerror or exc}")
+        return fail(f"-o: cannot write {out}: {exc.strerror or exc}")
     finally:
         if bar is not None:
             bar.close()
@@ -141,7 +133,7 @@ def _run(sweep, out: Path, args) -> int:
     if not s.get("complete", False):
         print(f"quadsim: sweep incomplete: {s['missing']} runs missing, {s['duplicated']} duplicated in {out}",
               file=sys.stderr)
-        return 1
+        return EXIT_INCOMPLETE
     return EXIT_OK
 
 
@@ -157,18 +149,3 @@ def _interrupted(out: Path) -> int:
     print(f"quadsim: sweep interrupted: {n} of {total} runs are kept in {out / dataset.RUNS_DIR}; "
           f"complete them with 'quadsim sweep --resume {out}'", file=sys.stderr)
     return EXIT_INTERRUPTED
-
-
-def main(argv: list[str] | None = None) -> int:
-    """``python -m quadsim.sweep.commands ...``: the sweep subcommand on its own."""
-    p = argparse.ArgumentParser(prog="quadsim sweep", description="Monte Carlo and parameter studies on Dask.")
-    add_arguments(p)
-    args = p.parse_args(argv)
-    try:
-        return sweep_command(args)
-    except KeyboardInterrupt:
-        return _interrupted(Path(args.out or args.sweep or "."))
-
-
-if __name__ == "__main__":
-    sys.exit(main())

@@ -1,0 +1,220 @@
+"""``quadsim equations | trim | linearize``: the analysis layer on the command line.
+
+Units on the command line are SI except where the flag says otherwise (``--yaw-deg``,
+``--heading-deg``). ``--at``: ``hover``, ``forward:SPEED`` [m/s], ``climb:RATE`` [m/s, up],
+``turn:RATE`` [rad/s, clockwise from above in NED; counter-clockwise in ENU, where yaw is
+measured from east toward north]; yaw, heading and turn rate are read in the scenario's frame
+(:func:`quadsim.analysis.summary.condition_in_frame`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from pathlib import Path
+
+from quadsim.cli import EXIT_OK, InputError, fail
+
+
+def _add_source(p: argparse.ArgumentParser) -> None:
+    p.add_argument("scenario", nargs="?", help="a scenario TOML file or a built-in name")
+    p.add_argument("--vehicle", metavar="PRESET", help="use a vehicle preset instead of a scenario "
+                   "(crazyflie2, f450, os4)")
+    p.add_argument("--frame", choices=("NED", "ENU"), help="axes with --vehicle (default NED; a scenario "
+                   "uses its simulation.frame)")
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a scenario key, e.g. --set vehicle.linear_drag=[0.2,0.2,0.3] (repeatable)")
+
+
+def _add_condition(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--at", default="hover", metavar="COND",
+                   help="hover | forward:SPEED (m/s) | climb:RATE (m/s, up) | turn:RATE (rad/s)")
+    p.add_argument("--speed", type=float, default=0.0, help="horizontal speed of a turn [m/s]")
+    p.add_argument("--heading-deg", type=float, default=0.0, help="direction of travel [deg]")
+    p.add_argument("--yaw-deg", type=float, default=None, help="yaw [deg] (default: the heading when moving, else 0)")
+    p.add_argument("--omega-max", type=float, default=None, help="largest rotor speed [rad/s]; refuse trims beyond")
+    p.add_argument("--omega-min", type=float, default=0.0, help="smallest rotor speed [rad/s]")
+
+
+def register(subparsers) -> None:
+    """Add ``equations``, ``trim`` and ``linearize``."""
+    eq = subparsers.add_parser("equations", help="print the derived equations of motion",
+                               description="Print the equations of motion derived symbolically (model-spec 2-5).")
+    _add_source(eq)
+    eq.add_argument("--form", choices=("euler", "quaternion"), default="euler")
+    eq.add_argument("--format", choices=("latex", "markdown", "text"), default="text")
+    eq.add_argument("--numbers", action="store_true", help="substitute the vehicle's values")
+    eq.add_argument("-o", "--out", help="write to this file instead of stdout")
+    eq.set_defaults(handler=_guard(equations_command))
+
+    tr = subparsers.add_parser("trim", help="solve for a steady operating point",
+                               description="Trim: hover, forward flight, climb or coordinated turn.")
+    _add_source(tr)
+    _add_condition(tr)
+    tr.add_argument("--format", choices=("text", "json"), default="text")
+    tr.add_argument("-o", "--out", help="write to this file instead of stdout")
+    tr.set_defaults(handler=_guard(trim_command))
+
+    li = subparsers.add_parser("linearize", help="linear model at a trim (A, B, C, D)",
+                               description="Linearize the nonlinear model at a trim (model-spec 7).")
+    _add_source(li)
+    _add_condition(li)
+    li.add_argument("--inputs", choices=("virtual", "rotor"), default="virtual")
+    li.add_argument("--form", choices=("euler", "quaternion"), default="euler",
+                    help="Euler states or the quaternion error state")
+    li.add_argument("--motor-lag", type=float, default=None, metavar="TAU", help="motor time constant [s]")
+    li.add_argument("--outputs", default=None, help="comma-separated state names measured (default: all)")
+    li.add_argument("--format", choices=("text", "json", "latex", "markdown"), default="text")
+    li.add_argument("--validate", action="store_true", help="measure the validity limits against the nonlinear model")
+    li.add_argument("--plots", metavar="DIR", help="write Bode and step-response PNGs to DIR")
+    li.add_argument("-o", "--out", help="write to this file instead of stdout")
+    li.set_defaults(handler=_guard(linearize_command))
+
+
+# ----------------------------------------------------------------------------------------------
+# Shared steps
+
+def _load(args, required: bool = True):
+    """(scenario or None, params or None, frame name) from SCENARIO or --vehicle PRESET."""
+    from quadsim.io.build import build_params
+    from quadsim.io.scenario import load_scenario
+
+    if args.scenario and args.vehicle:
+        raise InputError("--vehicle", "give either SCENARIO or --vehicle PRESET, not both")
+    if args.scenario:
+        if args.frame:
+            raise InputError("--frame", "only with --vehicle (a scenario sets simulation.frame)")
+        scenario = load_scenario(args.scenario, args.overrides)
+    elif args.vehicle:
+        data = {"vehicle": {"preset": args.vehicle}, "input": {"hover": True},
+                "simulation": {"duration": 1.0, "frame": args.frame or "NED"}}
+        scenario = load_scenario(data, args.overrides)
+    elif required:
+        raise InputError("scenario", "missing: give SCENARIO (a TOML file or built-in name) or --vehicle PRESET")
+    else:
+        return None, None, "NED"
+    return scenario, build_params(scenario), scenario.simulation.frame
+
+
+def _maneuver(text: str):
+    """``--at`` as (Maneuver, its number): ``hover``, ``forward:SPEED``, ``climb:RATE``, ``turn:RATE``."""
+    from quadsim.analysis.trim import Maneuver
+
+    text = text.strip()
+    kind, _, value = text.partition(":")
+    try:
+        maneuver = Maneuver(kind)
+    except ValueError:
+        raise InputError("--at", f"unknown condition '{kind}' (valid: hover, forward:SPEED, climb:RATE, "
+                                 "turn:RATE)") from None
+    if maneuver is Maneuver.HOVER:
+        if value:
+            raise InputError("--at", "hover takes no value")
+        return maneuver, 0.0
+    try:
+        number = float(value)
+    except ValueError:
+        raise InputError("--at", f"{kind} needs a number, e.g. {kind}:2.0, got '{text}'") from None
+    if not math.isfinite(number):
+        raise InputError("--at", f"must be finite, got '{value}'")
+    return maneuver, number
+
+
+#: The option that carries each key a TrimError names.
+_TRIM_KEYS = {"speed": "--at", "climb_rate": "--at", "turn_rate": "--at", "hover": "--at",
+              "omega_max": "--omega-max", "omega_min": "--omega-min", "heading": "--heading-deg"}
+
+
+def _solve_trim(args, params, frame):
+    from quadsim.analysis.summary import condition_in_frame
+    from quadsim.analysis.trim import TrimError, trim
+
+    if args.omega_max is not None and not args.omega_max > 0:
+        raise InputError("--omega-max", f"must be > 0 rad/s, got {args.omega_max:g}")
+    if args.speed < 0:
+        raise InputError("--speed", f"must be >= 0 m/s, got {args.speed:g}")
+    maneuver, number = _maneuver(args.at)
+    cond = condition_in_frame(maneuver, number, frame, speed=args.speed, heading_deg=args.heading_deg,
+                              yaw_deg=args.yaw_deg)
+    try:
+        return trim(params, cond, omega_max=args.omega_max, omega_min=args.omega_min)
+    except TrimError as exc:
+        raise InputError(_TRIM_KEYS.get(exc.key, exc.key), exc.reason) from None
+
+
+def _emit(text: str, out: str | None) -> None:
+    if out:
+        Path(out).write_text(text)
+    else:
+        sys.stdout.write(text)
+
+
+def _guard(fn):
+    """``fn(args) -> int`` with bad input (option, scenario key, ``-o`` file) as one error line, exit 2."""
+    def run(args) -> int:
+        from quadsim.io.errors import ScenarioError
+
+        try:
+            return fn(args)
+        except (InputError, ScenarioError) as exc:
+            return fail(exc)
+        except OSError as exc:
+            return fail(f"-o: {exc.strerror or exc}")
+
+    run.__name__, run.__doc__ = fn.__name__, fn.__doc__
+    return run
+
+
+# ----------------------------------------------------------------------------------------------
+# Handlers
+
+def equations_command(args) -> int:
+    """``quadsim equations [SCENARIO | --vehicle PRESET] [--form F] [--format F] [--numbers] [-o FILE]``."""
+    from quadsim.analysis.equations import format_equations
+
+    _, params, _ = _load(args, required=False)
+    if args.numbers and params is None:
+        raise InputError("--numbers", "needs a vehicle: give SCENARIO or --vehicle PRESET")
+    _emit(format_equations(args.form, args.format, params, numbers=args.numbers), args.out)
+    return EXIT_OK
+
+
+def trim_command(args) -> int:
+    """``quadsim trim SCENARIO | --vehicle PRESET [--at COND ...] [--format text|json] [-o FILE]``."""
+    from quadsim.analysis.summary import format_trim
+
+    _, params, frame = _load(args)
+    op = _solve_trim(args, params, frame)
+    _emit(format_trim(op, frame, args.format), args.out)
+    return EXIT_OK
+
+
+def linearize_command(args) -> int:
+    """``quadsim linearize SCENARIO | --vehicle PRESET [--at COND ...] [--inputs ...] [--form ...] ...``."""
+    from quadsim.analysis.linearize import linearize
+    from quadsim.analysis.summary import format_linear_model
+
+    _, params, frame = _load(args)
+    if args.motor_lag is not None and not args.motor_lag > 0:
+        raise InputError("--motor-lag", f"must be > 0 s, got {args.motor_lag:g}")
+    op = _solve_trim(args, params, frame)
+    lm = linearize(params, op, inputs=args.inputs, form=args.form, motor_lag=args.motor_lag, frame=frame)
+    if args.outputs:
+        names = tuple(n.strip() for n in args.outputs.split(",") if n.strip())
+        try:
+            lm = lm.with_outputs(names)
+        except KeyError as exc:
+            raise InputError("--outputs", exc.args[0]) from None
+    validity = None
+    if args.validate:
+        from quadsim.analysis.validate import validity_limits
+
+        validity = validity_limits(params, op)
+    if args.plots:
+        from quadsim.analysis.plots import write_standard_plots
+
+        write_standard_plots(lm, Path(args.plots))
+    _emit(format_linear_model(lm, op, frame, args.form, args.inputs, args.motor_lag, validity, args.format),
+          args.out)
+    return EXIT_OK

@@ -1,0 +1,99 @@
+"""``quadsim fly`` (simulate a scenario, write its files) and ``quadsim examples`` (list the built-ins)."""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+from quadsim.cli import EXIT_LIMITS, EXIT_OK, EXIT_STOPPED, fail
+from quadsim.viz.plots import FIGURE_FORMATS
+
+
+def register(subparsers) -> None:
+    """Add ``fly`` and ``examples``."""
+    fly = subparsers.add_parser("fly", help="simulate a scenario and write trajectory, summary and figures")
+    fly.add_argument("scenario", help="a scenario TOML file or a built-in name (see 'quadsim examples')")
+    fly.add_argument("-o", "--out", help="output folder (default: out/NAME)")
+    fly.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                     help="override a scenario key, e.g. --set vehicle.mass=0.7 (repeatable)")
+    fly.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    fly.add_argument("-q", "--quiet", action="store_true", help="no progress bar, no summary on stdout")
+    fly.add_argument("--report", action="store_true", help="also write OUT/report.html")
+    fly.add_argument("--figures", choices=FIGURE_FORMATS, default="png",
+                     help="format of the static figures (default: png; pdf and svg are vector)")
+    fly.set_defaults(handler=fly_command)
+    subparsers.add_parser("examples", help="list the built-in scenarios").set_defaults(handler=examples_command)
+
+
+def _progress_bar(duration: float, quiet: bool):
+    if quiet:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=duration, unit="s", unit_scale=False, desc="simulating", file=sys.stderr, delay=1.0,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3g}/{total:.3g} s sim [{elapsed}<{remaining}]")
+
+    def update(t: float) -> None:
+        step = min(t, duration) - bar.n
+        if step > 0:
+            bar.update(step)
+
+    return update, bar.close
+
+
+def fly_command(args) -> int:
+    """``quadsim fly SCENARIO [-o OUT] [--set K=V ...] [--no-figures] [-q] [--report] [--figures FMT]``."""
+    from quadsim.io.errors import ScenarioError
+    from quadsim.io.scenario import load_scenario
+
+    try:
+        scenario = load_scenario(args.scenario, args.overrides)
+    except ScenarioError as exc:
+        return fail(exc)
+    from quadsim.io.results import write_results
+    from quadsim.run import simulate
+
+    out = Path(args.out) if args.out else Path("out") / (scenario.name or Path(args.scenario).stem)
+    if out.exists() and not out.is_dir():
+        return fail(f"-o: {out} exists and is not a folder")
+    try:
+        update, close = _progress_bar(scenario.simulation.duration, args.quiet)
+        try:
+            result = simulate(scenario, progress=update)
+        finally:
+            close()
+    except ScenarioError as exc:
+        return fail(exc)
+    try:
+        write_results(result, out, figures=not args.no_figures, figure_format=args.figures)
+        if args.report:
+            from quadsim.viz.report import write_report
+
+            write_report(result, out)
+    except OSError as exc:
+        return fail(f"-o: cannot write {out}: {exc.strerror or exc}")
+    if not args.quiet:
+        f = result.final_state()
+        print(f"{result.status.label}: t = {f['t']:.6g} s, position ({f['x']:.6g}, {f['y']:.6g}, {f['z']:.6g}) m "
+              f"[{result.frame}], {result.steps} steps in {result.wall_time_s:.3g} s -> {out}")
+        for key in ("rms_position_error", "max_position_error", "max_tilt_deg"):
+            if key in result.metrics:
+                print(f"  {key} = {result.metrics[key]:.4g}")
+    if not result.completed:
+        print(f"quadsim: run {result.status.label}: {result.reason} (rows so far kept in {out})", file=sys.stderr)
+        return EXIT_STOPPED
+    if result.violations:
+        for line in result.violations:
+            print(f"quadsim: limit violated: {line}", file=sys.stderr)
+        return EXIT_LIMITS
+    return EXIT_OK
+
+
+def examples_command(args) -> int:
+    """``quadsim examples``: one line per built-in scenario, name and description."""
+    from quadsim.io.scenario import builtin_names, load_scenario
+
+    for name in builtin_names():
+        s = load_scenario(name)
+        print(f"{name:18s} {s.description or ''}")
+    return EXIT_OK
