@@ -219,3 +219,35 @@ duration = 0.01
     err = capsys.readouterr().err
     assert err.splitlines() == [err.strip()] and err.startswith("quadsim: error: input.hover: ")
     assert not out.exists()
+
+
+def test_every_subcommand_has_a_handler_and_python_m_runs_the_same_command():
+    from quadsim._version import __version__
+    from quadsim.cli import build_parser
+
+    parser = build_parser()
+    names = next(a for a in parser._actions if a.dest == "command").choices
+    assert list(names) == ["fly", "examples", "report", "view", "equations", "trim", "linearize", "sweep",
+                           "compare", "bench"]
+    for name, sub in names.items():
+        assert callable(sub.get_default("handler")), name
+    proc = subprocess.run([sys.executable, "-m", "quadsim.cli", "--version"], capture_output=True, text=True)
+    assert proc.returncode == 0 and proc.stdout.strip() == f"quadsim {__version__}"
+
+
+def test_nothing_below_the_cli_imports_it():
+    """The CLI is the top layer: no module outside quadsim/cli/ imports quadsim.cli."""
+    import ast
+
+    import quadsim
+
+    root = Path(quadsim.__file__).parent
+    offenders = []
+    for path in sorted(root.rglob("*.py")):
+        if (root / "cli") in path.parents:
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            names = ([a.name for a in node.names] if isinstance(node, ast.Import)
+                     else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
+            offenders += [f"{path.relative_to(root)}: {n}" for n in names if n == "quadsim.cli" or n.startswith("quadsim.cli.")]
+    assert len(list(root.rglob("*.py"))) > 50 and offenders == []

@@ -1,1 +1,1 @@
-"""Layer 7: figures and (later) replays; reads results only."""
+"""Layer 7: figures, the HTML report, 3D replays and the controller comparison (flown through ``quadsim.run``)."""

@@ -1,0 +1,18 @@
+"""``quadsim bench`` plumbing: each case in its own process, failures as row notes, the JSON rows."""
+
+from __future__ import annotations
+
+import json
+
+from quadsim.benchmark import _run_child, write_json
+
+
+def test_a_case_runs_in_its_own_process_and_a_failure_is_a_row_note(tmp_path):
+    rows = [_run_child("open_loop_rk4", 1, 2000, 1), _run_child("no_such_case", 1, 1, 1)]
+    ok, bad = rows
+    assert ok.seconds > 0 and ok.vehicle_steps_per_s == 2000 / ok.seconds and ok.peak_rss_mb > 0
+    assert ok.note == "single-vehicle kernel, full log"
+    assert bad.note == "not run: KeyError: 'no_such_case'" and bad.seconds != bad.seconds
+    data = json.loads(write_json(rows, tmp_path / "rows.json").read_text())
+    assert [d["case"] for d in data] == ["open_loop_rk4", "no_such_case"]
+    assert data[1]["seconds"] is None and data[0]["steps"] == 2000
