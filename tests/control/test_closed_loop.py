@@ -10,8 +10,8 @@ import quadsim
 from quadsim.io.errors import ScenarioError
 from quadsim.run import simulate as simulate_closed_loop
 from quadsim.sim.metrics import closed_loop_violations
-from quadsim.viz.compare import compare_controllers
 from quadsim.traj import setpoint
+from quadsim.viz.compare import compare_controllers
 
 from control_helpers import OMEGA_MAX, fly
 

@@ -73,7 +73,7 @@ def test_closed_loop_report_opens_offline(page, controlled, artifacts, tmp_path)
 
 
 def test_missing_folder_is_a_run_file_error(tmp_path):
-    from quadsim.viz.rundata import RunFileError
+    from quadsim.io.results import RunFileError
 
     with pytest.raises(RunFileError):
         write_report(tmp_path / "none")

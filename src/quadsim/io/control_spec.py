@@ -2,7 +2,7 @@
 
 Same strictness as :mod:`quadsim.io.scenario` (unknown keys are errors, no NaN/inf, strict
 types). Positions, velocities and yaw angles are in the scenario's frame (``simulation.frame``,
-NED by default) and converted at build time (:mod:`quadsim.sim.fly_closed`). Angles with a
+NED by default) and converted at build time (:mod:`quadsim.assemble.control`). Angles with a
 ``_deg`` suffix are in degrees, all other values SI.
 
 They are fields of :class:`~quadsim.io.scenario.Scenario` (a closed-loop scenario has them instead
