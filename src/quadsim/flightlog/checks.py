@@ -40,18 +40,23 @@ def _spans(t: np.ndarray, ranges: list[tuple[int, int]]) -> str:
     return text + (f" and {len(ranges) - _SHOW} more" if len(ranges) > _SHOW else "")
 
 
-def increasing(path: str | Path, channel: str, t: np.ndarray) -> np.ndarray:
+def increasing(path: str | Path, channel: str, t: np.ndarray, *, report: bool = True) -> np.ndarray:
     """Mask of the samples to keep so that ``t`` strictly increases (warns about the others)."""
     t = np.asarray(t, dtype=np.float64)
     if t.size == 0:
         return np.ones(0, dtype=bool)
     prev_max = np.maximum.accumulate(np.concatenate(([-np.inf], t[:-1])))
     keep = t > prev_max
-    if not keep.all():
-        bad = runs(~keep)
-        warn(path, channel, f"time does not increase at {int((~keep).sum())} sample(s), dropped: "
-             f"{_spans(t, bad)}")
+    if report:
+        report_dropped(path, channel, t, keep)
     return keep
+
+
+def report_dropped(path: str | Path, channel: str, t: np.ndarray, keep: np.ndarray) -> None:
+    """Warn about the samples ``~keep`` that :func:`increasing` drops, at times ``t``."""
+    if not keep.all():
+        warn(path, channel, f"time does not increase at {int((~keep).sum())} sample(s), dropped: "
+             f"{_spans(t, runs(~keep))}")
 
 
 def gaps(path: str | Path, channel: str, t: np.ndarray, factor: float = GAP_FACTOR) -> list[tuple[float, float]]:
