@@ -27,11 +27,16 @@ DEAD_MIN_SAMPLES = 20
 _SHOW = 3  # spans printed per warning
 
 
-def runs(mask: np.ndarray) -> list[tuple[int, int]]:
-    """Index ranges ``[i0, i1]`` (inclusive) where ``mask`` is true."""
+def run_bounds(mask: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """First and last indices (inclusive) of the runs where ``mask`` is true, as two arrays."""
     m = np.concatenate(([False], np.asarray(mask, dtype=bool), [False]))
     d = np.diff(m.astype(np.int8))
-    starts, ends = np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+    return np.flatnonzero(d == 1), np.flatnonzero(d == -1) - 1
+
+
+def runs(mask: np.ndarray) -> list[tuple[int, int]]:
+    """Index ranges ``[i0, i1]`` (inclusive) where ``mask`` is true."""
+    starts, ends = run_bounds(mask)
     return list(zip(starts.tolist(), ends.tolist()))
 
 
@@ -99,10 +104,9 @@ def values(path: str | Path, names: list[str], t: np.ndarray, x: np.ndarray, *, 
 
 
 def _stuck(path: str | Path, name: str, t: np.ndarray, col: np.ndarray, same: np.ndarray) -> None:
-    long_runs = []
-    for a, b in runs(same):  # samples a..b+1 are equal
-        if b + 2 - a >= DEAD_MIN_SAMPLES and t[b + 1] - t[a] >= DEAD_MIN_S:
-            long_runs.append((a, b + 1))
+    a, b = run_bounds(same)  # samples a..b+1 are equal
+    long = (b + 2 - a >= DEAD_MIN_SAMPLES) & (t[b + 1] - t[a] >= DEAD_MIN_S)
+    long_runs = list(zip(a[long].tolist(), (b[long] + 1).tolist()))
     if long_runs:
         first = col[long_runs[0][0]]
         warn(path, name, f"stuck ({'first value ' if ',' in name else '= '}{first:g}) for "

@@ -75,6 +75,7 @@ class SdLog:
     version: int
     types: dict[int, EventType]
     events: dict[str, np.ndarray]
+    record_ids: np.ndarray  # event id of every record, in file order
     problems: tuple[str, ...]  # what ``recover=True`` read past
 
 
@@ -201,7 +202,7 @@ def read_events(path: str | Path, *, recover: bool = False) -> SdLog:
         o = offs[ids == eid]
         rec = raw[o[:, None] + np.arange(et.dtype.itemsize)]
         events[et.name] = np.ascontiguousarray(rec).view(et.dtype).reshape(-1)
-    return SdLog(version, types, events, tuple(problems))
+    return SdLog(version, types, events, ids, tuple(problems))
 
 
 def _last_time(buf: bytes, offsets: list[int], ts_type: str, ts_unit: float) -> str:
