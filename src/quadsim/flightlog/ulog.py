@@ -163,6 +163,11 @@ def _pwm_limits(ulog, cols: list[str]) -> tuple[np.ndarray, np.ndarray, str]:
     return np.array(lo), np.array(hi), how
 
 
+def _pwm_to_unit(lo: np.ndarray, hi: np.ndarray):
+    """PWM [us] -> 0..1 between the limits ``lo``, ``hi`` (clipped: disarmed outputs sit below ``lo``)."""
+    return lambda x: np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+
+
 def read_ulog(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
     """Read a PX4 ULog into a :class:`FlightData` (NED/FRD, SI); resampling rule in the module doc."""
     path = Path(path)
@@ -233,10 +238,9 @@ def read_ulog(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
     elif "actuator_outputs" in topics:
         cols = _motor_columns(ulog, topics["actuator_outputs"], n)
         if cols is not None:
-            lo, hi, how = _pwm_limits(ulog, cols)
+            pwm_lo, pwm_hi, how = _pwm_limits(ulog, cols)
             take("motor_cmd", "actuator_outputs", [cols[order[i]] for i in range(n)], "hold", together=False)
-            lo, hi = lo[order], hi[order]
-            post["motor_cmd"] = lambda x: np.clip((x - lo) / (hi - lo), 0.0, 1.0)
+            post["motor_cmd"] = _pwm_to_unit(pwm_lo[order], pwm_hi[order])
             cmd_how = f"actuator_outputs PWM [us] -> (pwm - min)/(max - min), clipped to 0..1, limits {how}"
     take("vbat", "battery_status", ["voltage_v"], "linear", together=False)
     # The time base: IMU samples within every used topic's span; t = 0 at its first sample.
