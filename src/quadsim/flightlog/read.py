@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import inspect
 from pathlib import Path
 
 from quadsim.flightlog.crazyflie import MAGIC as CRAZYFLIE_MAGIC
@@ -42,7 +43,9 @@ def read_flight(path: str | Path, *, require: tuple[str, ...] = (), **options) -
     """
     kind = log_format(path)
     reader = {"crazyflie-sd": read_crazyflie_sd, "px4-ulog": read_ulog, "csv": read_csv}[kind]
-    try:
-        return reader(path, require=require, **options)
-    except TypeError as e:
-        raise FlightLogError(path, "", f"option not accepted for a {kind} log: {e}") from None
+    accepted = set(inspect.signature(reader).parameters) - {"path", "require"}
+    unknown = sorted(set(options) - accepted)
+    if unknown:
+        raise FlightLogError(path, "", f"option not accepted for a {kind} log: {', '.join(unknown)} "
+                             f"(accepted: {', '.join(sorted(accepted)) or 'none'})")
+    return reader(path, require=require, **options)
