@@ -111,3 +111,13 @@ def _stuck(path: str | Path, name: str, t: np.ndarray, col: np.ndarray, same: np
         first = col[long_runs[0][0]]
         warn(path, name, f"stuck ({'first value ' if ',' in name else '= '}{first:g}) for "
              f"{DEAD_MIN_S:g} s or longer: {_spans(t, long_runs)}: dead sensor?")
+
+
+def unit_quaternions(path: str | Path, channel: str, t: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """``q`` (n, 4) scaled to unit norm; warns where a logged norm is off by more than 1e-3."""
+    norm = np.linalg.norm(q, axis=1)
+    off = np.isfinite(norm) & (np.abs(norm - 1.0) > 1e-3)
+    if off.any():
+        warn(path, channel, f"{int(off.sum())} quaternion(s) off unit norm by more than 1e-3 (normalised): "
+             f"{_spans(t, runs(off))}")
+    return q / norm[:, None]

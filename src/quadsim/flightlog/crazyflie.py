@@ -25,7 +25,7 @@ import numpy as np
 
 from quadsim.flightlog import checks
 from quadsim.flightlog.data import FlightData
-from quadsim.flightlog.errors import FlightLogError, span, warn
+from quadsim.flightlog.errors import FlightLogError, warn
 from quadsim.model.frames import Frame, body_vectors, quaternions, world_vectors
 
 MAGIC = 0xBC
@@ -229,15 +229,6 @@ def _columns(rec: np.ndarray, variables: tuple[str, ...]) -> np.ndarray:
     return np.column_stack([rec[v].astype(np.float64) for v in variables])
 
 
-def _unit_quaternions(path: Path, channel: str, t: np.ndarray, q: np.ndarray) -> np.ndarray:
-    norm = np.linalg.norm(q, axis=1)
-    off = np.isfinite(norm) & (np.abs(norm - 1.0) > 1e-3)
-    if off.any():
-        warn(path, channel, f"{int(off.sum())} quaternion(s) off unit norm by more than 1e-3 (normalised): "
-             f"{span(t[off][0], t[off][-1])}")
-    return q / norm[:, None]
-
-
 def read_crazyflie_sd(path: str | Path, *, recover: bool = False, require: tuple[str, ...] = ()) -> FlightData:
     """Read a Crazyflie micro-SD log into a :class:`FlightData` (SI units, world NED, body FRD).
 
@@ -282,7 +273,7 @@ def read_crazyflie_sd(path: str | Path, *, recover: bool = False, require: tuple
         if out[c] is not None:
             out[c] = body_vectors(out[c], Frame.ENU)
     if out["q_WB"] is not None:
-        out["q_WB"] = quaternions(_unit_quaternions(path, "stateEstimate.q", t, out["q_WB"]), Frame.ENU)
+        out["q_WB"] = quaternions(checks.unit_quaternions(path, "stateEstimate.q", t, out["q_WB"]), Frame.ENU)
     if out["vbat"] is not None:
         out["vbat"] = out["vbat"][:, 0]
     mocap = _mocap(path, log, base, ts_unit, t0, gaps)
@@ -318,6 +309,6 @@ def _mocap(path: Path, log: SdLog, base: str, ts_unit: float, t0: float,
         if set(MOCAP_VARIABLES["mocap_q_WB"]) <= set(rec.dtype.names):
             q = _columns(rec, MOCAP_VARIABLES["mocap_q_WB"])
             checks.values(path, list(MOCAP_VARIABLES["mocap_q_WB"]), tm, q, together=True)
-            out["mocap_q_WB"] = quaternions(_unit_quaternions(path, "locSrv.q", tm, q), Frame.ENU)
+            out["mocap_q_WB"] = quaternions(checks.unit_quaternions(path, "locSrv.q", tm, q), Frame.ENU)
         return out
     return none

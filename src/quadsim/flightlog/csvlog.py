@@ -18,7 +18,7 @@ from pathlib import Path
 import numpy as np
 
 from quadsim.flightlog import checks
-from quadsim.flightlog.data import CHANNELS, MOCAP_CHANNELS, FlightData, channel_columns
+from quadsim.flightlog.data import CHANNELS, MOCAP_CHANNELS, FlightData, channel_columns, channel_unit
 from quadsim.flightlog.errors import FlightLogError, warn
 from quadsim.model.frames import Frame, body_vectors, quaternions, world_vectors
 from quadsim.model.params import STANDARD_GRAVITY
@@ -117,11 +117,16 @@ def read_csv(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
         arrays[ch] = np.column_stack([cols[c][0] for c in want])
     mocap_names = [c for c in arrays if c in MOCAP_CHANNELS]
     sample_names = [c for c in arrays if c in CHANNELS]
-    has = lambda names: np.any([np.isfinite(arrays[c]).any(axis=1) for c in names], axis=0) if names \
-        else np.zeros(t_all.size, bool)
-    is_sample = has(sample_names) | (~has(mocap_names) if mocap_names else np.ones(t_all.size, bool))
+    def has(names: list[str]) -> np.ndarray:  # rows with a value in any of these channels
+        rows = np.zeros(t_all.size, bool)
+        for c in names:
+            rows |= np.isfinite(arrays[c]).any(axis=1)
+        return rows
+
+    is_sample = has(sample_names) | ~has(mocap_names)  # a row of mocap values only is a pose
     if not np.isfinite(t_all).all():
-        raise FlightLogError(path, "t", f"empty or NaN time at row {skip + 2 + int(np.flatnonzero(~np.isfinite(t_all))[0])}")
+        row = skip + 2 + int(np.flatnonzero(~np.isfinite(t_all))[0])
+        raise FlightLogError(path, "t", f"empty or NaN time at row {row}")
     out: dict[str, np.ndarray | None] = {}
     t = t_all[is_sample]
     keep = checks.increasing(path, "t", t)
@@ -130,14 +135,12 @@ def read_csv(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
     t, t0 = t[keep], t[keep][0]
     gaps = {"samples": checks.gaps(path, "t", t - t0)}
     for ch in sample_names:
-        x = arrays[ch][is_sample][keep]
-        names = list(columns[ch])
-        checks.values(path, [c for c in _expected(path, ch, columns[ch])], t - t0, x,
+        out[ch] = arrays[ch][is_sample][keep]
+        checks.values(path, list(_expected(path, ch, columns[ch])), t - t0, out[ch],
                       together=ch not in ("omega", "motor_cmd"))
-        out[ch] = x if names else None
     mocap: dict[str, np.ndarray | None] = {"mocap_t": None}
     if mocap_names:
-        rows = has(mocap_names) & ~has(sample_names) if sample_names else has(mocap_names)
+        rows = ~is_sample
         if rows.any():
             tm = t_all[rows]
             mk = checks.increasing(path, "t (motion capture rows)", tm)
@@ -155,8 +158,8 @@ def read_csv(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
         elif ch in BODY:
             d[ch] = body_vectors(d[ch], frame)
         elif ch in ATTITUDE:
-            q = d[ch]
-            d[ch] = quaternions(q / np.linalg.norm(q, axis=1)[:, None], frame)
+            times = t - t0 if ch in out else mocap["mocap_t"]
+            d[ch] = quaternions(checks.unit_quaternions(path, ch, times, d[ch]), frame)
     if "vbat" in out:
         out["vbat"] = out["vbat"][:, 0]
     meta = {"path": str(path), "original_frame": "world NED, body FRD" if frame is Frame.NED
@@ -184,8 +187,8 @@ def write_csv(fd: FlightData, path: str | Path, *, frame: str | Frame = Frame.NE
     """Write ``fd`` in the CSV layout, world/body axes ``frame`` (NED or ENU), SI units."""
     frame = Frame(str(getattr(frame, "value", frame)).upper())
     path = Path(path)
-    blocks: list[tuple[list[str], np.ndarray]] = []
     head, cols = ["t[s]"], [fd.t]
+
     def conv(ch: str, a: np.ndarray) -> np.ndarray:
         if ch in WORLD:
             return world_vectors(a, frame)
@@ -194,8 +197,6 @@ def write_csv(fd: FlightData, path: str | Path, *, frame: str | Frame = Frame.NE
         if ch in ATTITUDE:
             return quaternions(np.array(a), frame)
         return a
-    from quadsim.flightlog.data import channel_unit
-
     unit = lambda ch: "" if channel_unit(ch) == "1" else f"[{channel_unit(ch)}]"
     for ch in CHANNELS:
         a = getattr(fd, ch)
@@ -219,7 +220,6 @@ def write_csv(fd: FlightData, path: str | Path, *, frame: str | Frame = Frame.NE
         mrows[:, n_main:] = np.column_stack(mcols[1:])
         rows = np.vstack([np.column_stack([rows, np.full((rows.shape[0], len(head) - n_main), np.nan)]), mrows])
         rows = rows[np.argsort(rows[:, 0], kind="stable")]
-    blocks.append((head, rows))
     with open(path, "w", encoding="utf-8", newline="") as fh:
         fh.write(f"# quadsim flight log, CSV layout (docs/flightlog.md)\n# frame: {frame.value}\n# name: {fd.name}\n")
         fh.write(",".join(head) + "\n")

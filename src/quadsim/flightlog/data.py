@@ -10,7 +10,7 @@ layout are listed in ``docs/flightlog.md``.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field, fields, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -208,5 +208,3 @@ class FlightData:
         return (f"FlightData({self.name!r}, source={self.source!r}, n={self.n}, "
                 f"duration={self.duration:.3f} s, channels={self.channels()})")
 
-
-FIELD_NAMES = tuple(f.name for f in fields(FlightData))

@@ -163,6 +163,14 @@ def _pwm_limits(ulog, cols: list[str]) -> tuple[np.ndarray, np.ndarray, str]:
     return np.array(lo), np.array(hi), how
 
 
+def _flags(*names: str):
+    """``tp -> mask`` of the samples where every PX4 validity flag ``names`` present is set."""
+    def valid(tp: _Topic) -> np.ndarray:
+        have = [tp.data[k].astype(bool) for k in names if k in tp.data]
+        return np.all(have, axis=0) if have else np.ones(tp.t.size, bool)
+    return valid
+
+
 def _pwm_to_unit(lo: np.ndarray, hi: np.ndarray):
     """PWM [us] -> 0..1 between the limits ``lo``, ``hi`` (clipped: disarmed outputs sit below ``lo``)."""
     return lambda x: np.clip((x - lo) / (hi - lo), 0.0, 1.0)
@@ -217,10 +225,8 @@ def read_ulog(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
     take("w_B", "sensor_combined", gyro, "as-is")
     take("f_B", "sensor_combined", acc, "as-is")
     take("q_WB", "vehicle_attitude", ["q[0]", "q[1]", "q[2]", "q[3]"], "quat")
-    flag = lambda *names: (lambda tp: np.all([tp.data[k].astype(bool) for k in names if k in tp.data], axis=0)
-                           if any(k in tp.data for k in names) else np.ones(tp.t.size, bool))
-    take("p_W", "vehicle_local_position", ["x", "y", "z"], "linear", valid=flag("xy_valid", "z_valid"))
-    take("v_W", "vehicle_local_position", ["vx", "vy", "vz"], "linear", valid=flag("v_xy_valid", "v_z_valid"))
+    take("p_W", "vehicle_local_position", ["x", "y", "z"], "linear", valid=_flags("xy_valid", "z_valid"))
+    take("v_W", "vehicle_local_position", ["vx", "vy", "vz"], "linear", valid=_flags("v_xy_valid", "v_z_valid"))
     esc = topics.get("esc_status")
     if esc is not None:
         fields = []
