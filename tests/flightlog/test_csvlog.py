@@ -84,3 +84,13 @@ def test_csv_warnings_unknown_column_nan_gap_and_order(tmp_path):
     assert any(m.startswith("log.csv: t: 1 gap(s) longer than 50.0 ms") and "t = 0.290-0.400 s" in m for m in msgs)
     assert any(m.startswith("log.csv: t: time does not increase at 1 sample(s), dropped") for m in msgs)
     assert any(m.startswith("log.csv: vbat: constant (= 3.7) over the whole log") for m in msgs)
+
+
+def test_motion_capture_on_sample_rows_and_on_rows_of_their_own(tmp_path):
+    text = ("# frame: NED\nt[s],vbat[V],mocap_x[m],mocap_y[m],mocap_z[m]\n"
+            "0.00,3.9,1,2,3\n0.005,,1.5,2,3\n0.01,3.8,,,\n0.02,3.7,2,2,3\n")
+    fd, _ = _quiet(read_csv, _write(tmp_path, text))
+    np.testing.assert_allclose(fd.t, [0.0, 0.01, 0.02])
+    np.testing.assert_allclose(fd.mocap_t, [0.0, 0.005, 0.02])
+    np.testing.assert_allclose(fd.mocap_p_W[:, 0], [1.0, 1.5, 2.0])
+    assert fd.mocap_q_WB is None and fd.vbat.tolist() == [3.9, 3.8, 3.7]

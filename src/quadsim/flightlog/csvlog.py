@@ -6,8 +6,8 @@ east-north-up, body forward-left-up); optionally ``# name: ...``. Then one heade
 ``column[unit]`` names and one row per sample. Columns are the :class:`FlightData` table columns
 (``t``, ``x y z``, ``qw qx qy qz``, ``vx vy vz``, ``p q r``, ``fx fy fz``, ``omega_1..N``,
 ``cmd_1..N``, ``vbat``, ``mocap_x mocap_y mocap_z mocap_qw .. mocap_qz``); any may be left out
-except ``t``. Rows whose only values are motion-capture columns are motion-capture poses at their
-own times; the other rows are the samples.
+except ``t``. A row with motion-capture values is a pose at its time; a row with other values (or
+none) is a sample; a row may be both.
 """
 
 from __future__ import annotations
@@ -123,7 +123,7 @@ def read_csv(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
             rows |= np.isfinite(arrays[c]).any(axis=1)
         return rows
 
-    is_sample = has(sample_names) | ~has(mocap_names)  # a row of mocap values only is a pose
+    is_sample = has(sample_names) | ~has(mocap_names)  # a row of mocap values only is just a pose
     if not np.isfinite(t_all).all():
         row = skip + 2 + int(np.flatnonzero(~np.isfinite(t_all))[0])
         raise FlightLogError(path, "t", f"empty or NaN time at row {row}")
@@ -140,7 +140,7 @@ def read_csv(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
                       together=ch not in ("omega", "motor_cmd"))
     mocap: dict[str, np.ndarray | None] = {"mocap_t": None}
     if mocap_names:
-        rows = ~is_sample
+        rows = has(mocap_names)
         if rows.any():
             tm = t_all[rows]
             mk = checks.increasing(path, "t (motion capture rows)", tm)
