@@ -188,3 +188,38 @@ def test_nan_values_are_named_with_their_span(real, tmp_path):
     nan_t = fd.t[np.isnan(fd.f_B[:, 0])]
     assert nan_t.size > 90 and nan_t.min() >= 1.0 and nan_t.max() <= 1.2
     assert any(m.startswith(f"nan: acc.x: {nan_t.size} NaN/infinite value(s): t = 1.00") for m in msgs)
+
+
+def test_synthetic_log_known_values(tmp_path):
+    """A log written from scratch: each unit and axis conversion checked on a known value."""
+    ff = [("stateEstimate.x", "f"), ("stateEstimate.y", "f"), ("stateEstimate.z", "f"),
+          ("stateEstimate.qx", "f"), ("stateEstimate.qy", "f"), ("stateEstimate.qz", "f"), ("stateEstimate.qw", "f"),
+          ("gyro.x", "f"), ("gyro.y", "f"), ("gyro.z", "f"), ("acc.x", "f"), ("acc.y", "f"), ("acc.z", "f")]
+    ff += [(f"rpm.m{i}", "H") for i in range(1, 5)] + [(f"pwm.m{i}_pwm", "H") for i in range(1, 5)]
+    ff += [("pm.vbatMV", "H")]
+    pose = [("locSrv.x", "f"), ("locSrv.y", "f"), ("locSrv.z", "f")]
+    types = [(0xFFFF, "fixedFrequency", ff), (8, "estPose", pose)]
+    s = np.sqrt(0.5)
+    rows = []
+    for k in range(50):
+        ts = 10_000_000 + 2000 * k
+        # ENU (1, 2, 0.5), nose north (ENU yaw +90 deg), FLU rates (10, 20, 30) deg/s, +1 g up.
+        rows.append((0xFFFF, ts, (1.0, 2.0, 0.5, 0.0, 0.0, s, s, 10.0 + k * 1e-3, 20.0, 30.0, 0.0, 0.0, 1.0 + k * 1e-4,
+                                  6000 + k, 12000, 3000, 600, 65535, 0, 32768, 100, 3700 + k)))
+        if k % 5 == 0:
+            rows.append((8, ts + 500, (1.0, 2.0, 0.5 + k * 1e-3)))
+    p = tmp_path / "synthetic"
+    p.write_bytes(log_bytes(2, types, rows))
+    fd, msgs = _quiet_read(p)
+    assert fd.n == 50 and fd.mocap_t.size == 10 and fd.v_W is None
+    np.testing.assert_allclose(fd.t[:3], [0.0, 0.002, 0.004])
+    np.testing.assert_allclose(fd.mocap_t[:2], [0.0005, 0.0105])
+    np.testing.assert_allclose(fd.p_W[0], [2.0, 1.0, -0.5], atol=1e-7)
+    np.testing.assert_allclose(fd.q_WB[0], [1.0, 0.0, 0.0, 0.0], atol=1e-7)  # nose north = NED yaw 0
+    np.testing.assert_allclose(fd.w_B[0], np.radians([10.0, -20.0, -30.0]), rtol=1e-6)
+    np.testing.assert_allclose(fd.f_B[0], [0.0, 0.0, -9.81], rtol=1e-6)
+    np.testing.assert_allclose(fd.omega[0], np.array([6000, 12000, 3000, 600]) * np.pi / 30)
+    np.testing.assert_allclose(fd.motor_cmd[0], [1.0, 0.0, 32768 / 65535, 100 / 65535])
+    np.testing.assert_allclose(fd.vbat[0], 3.7)
+    np.testing.assert_allclose(fd.mocap_p_W[1], [2.0, 1.0, -0.505], atol=1e-7)
+    assert not any("gap" in m for m in msgs)
