@@ -116,3 +116,19 @@ def test_missing_pyulog_names_the_extra(ulog_file, monkeypatch):
         read_flight(ulog_file("sample.ulg"))
     assert str(e.value) == ("sample.ulg: reading PX4 ULog needs the optional extra 'logs': "
                             "pip install 'quadsim[logs]'")
+
+
+def test_pwm_outputs_as_commands(ulog_file):
+    """actuator_outputs (PWM, Motor functions from PWM_MAIN_FUNCn) agree with actuator_motors."""
+    path = ulog_file("sample_px4_events.ulg")
+    fd_m, _ = _read(path)
+    fd_o, _ = _read(path, commands="actuator_outputs")
+    assert fd_o.meta["motor_cmd"].startswith("actuator_outputs PWM") and "1000-2000 us" in fd_o.meta["motor_cmd"]
+    flying = fd_m.motor_cmd.min(axis=1) > 0.3
+    # SITL maps thrust 0..1 onto 1000..2000 us: the same command within a PWM step (1 us = 0.001).
+    np.testing.assert_allclose(fd_o.motor_cmd[flying], fd_m.motor_cmd[flying], atol=2e-3)
+    assert fd_o.motor_cmd.min() == 0.0  # disarmed 900 us, clipped
+    with pytest.raises(FlightLogError, match=r"^sample.ulg: actuator_motors: commands='actuator_motors'"):
+        read_ulog(ulog_file("sample.ulg"), commands="actuator_motors")
+    with pytest.raises(FlightLogError, match="'pwm' is not one of auto, actuator_motors, actuator_outputs"):
+        read_ulog(path, commands="pwm")

@@ -41,6 +41,7 @@ PX4_QUAD_X_BEARINGS_DEG = (45.0, -135.0, -45.0, 135.0)
 MAV_TYPE_ROTORS = {2: 4, 13: 6, 14: 8}  # MAVLink quadrotor, hexarotor, octorotor
 RPM_TO_RAD_S = 2.0 * math.pi / 60.0
 MOTOR_FUNCTION_1 = 101  # PX4 output function "Motor1"
+COMMAND_SOURCES = ("auto", "actuator_motors", "actuator_outputs")
 
 
 def _pyulog():
@@ -137,13 +138,12 @@ def rotor_order(path: Path, ulog, n: int) -> tuple[list[int], dict[str, str]]:
 
 
 def _motor_columns(ulog, topic: _Topic, n: int) -> list[str] | None:
-    """Field names of actuator_outputs carrying Motor1..n (PWM_MAIN_FUNCi), else output[0..n-1]."""
+    """Field names of actuator_outputs carrying Motor1..n (by PWM_MAIN_FUNCi), else output[0..n-1]."""
     funcs = {}
-    for prefix in ("PWM_MAIN_FUNC", "PWM_AUX_FUNC"):
-        for i in range(1, 17):
-            f = _param(ulog, f"{prefix}{i}")
-            if f is not None and MOTOR_FUNCTION_1 <= int(f) < MOTOR_FUNCTION_1 + n and prefix == "PWM_MAIN_FUNC":
-                funcs[int(f) - MOTOR_FUNCTION_1] = f"output[{i - 1}]"
+    for i in range(1, 17):
+        f = _param(ulog, f"PWM_MAIN_FUNC{i}")
+        if f is not None and MOTOR_FUNCTION_1 <= int(f) < MOTOR_FUNCTION_1 + n:
+            funcs[int(f) - MOTOR_FUNCTION_1] = f"output[{i - 1}]"
     cols = [funcs.get(k, f"output[{k}]") for k in range(n)]
     return cols if topic.has(cols) else None
 
@@ -176,9 +176,16 @@ def _pwm_to_unit(lo: np.ndarray, hi: np.ndarray):
     return lambda x: np.clip((x - lo) / (hi - lo), 0.0, 1.0)
 
 
-def read_ulog(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
-    """Read a PX4 ULog into a :class:`FlightData` (NED/FRD, SI); resampling rule in the module doc."""
+def read_ulog(path: str | Path, *, commands: str = "auto", require: tuple[str, ...] = ()) -> FlightData:
+    """Read a PX4 ULog into a :class:`FlightData` (NED/FRD, SI); resampling rule in the module doc.
+
+    ``commands``: where ``motor_cmd`` comes from: ``"actuator_motors"`` (normalised thrust
+    commands), ``"actuator_outputs"`` (the PWM sent, normalised with the PWM limits) or ``"auto"``
+    (the first, else the second).
+    """
     path = Path(path)
+    if commands not in COMMAND_SOURCES:
+        raise FlightLogError(path, "commands", f"{commands!r} is not one of {', '.join(COMMAND_SOURCES)}")
     pyulog = _pyulog()
     if pyulog is None:
         raise FlightLogError(path, "", INSTALL_HINT)
@@ -237,9 +244,11 @@ def read_ulog(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
         take("omega", "esc_status", [fields[k] for k in order], "linear", scale=RPM_TO_RAD_S, together=False)
     cmd_how = None
     post = {}  # channel -> conversion applied after the checks (which see the logged values)
-    motors = topics.get("actuator_motors")
-    if motors is not None and motors.has([f"control[{k}]" for k in range(n)]):
-        take("motor_cmd", "actuator_motors", [f"control[{order[i]}]" for i in range(n)], "hold", together=False)
+    motor_fields = [f"control[{order[i]}]" for i in range(n)]
+    use_motors = commands == "actuator_motors" or (
+        commands == "auto" and "actuator_motors" in topics and topics["actuator_motors"].has(motor_fields))
+    if use_motors:
+        take("motor_cmd", "actuator_motors", motor_fields, "hold", together=False)
         cmd_how = "actuator_motors.control (normalised thrust command 0..1)"
     elif "actuator_outputs" in topics:
         cols = _motor_columns(ulog, topics["actuator_outputs"], n)
@@ -248,6 +257,8 @@ def read_ulog(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
             take("motor_cmd", "actuator_outputs", [cols[order[i]] for i in range(n)], "hold", together=False)
             post["motor_cmd"] = _pwm_to_unit(pwm_lo[order], pwm_hi[order])
             cmd_how = f"actuator_outputs PWM [us] -> (pwm - min)/(max - min), clipped to 0..1, limits {how}"
+    if commands != "auto" and "motor_cmd" not in raw:
+        raise FlightLogError(path, commands, f"commands={commands!r}: the topic or its motor fields are not in the log")
     take("vbat", "battery_status", ["voltage_v"], "linear", together=False)
     # The time base: IMU samples within every used topic's span; t = 0 at its first sample.
     lo, hi = imu.t[0], imu.t[-1]
