@@ -43,6 +43,15 @@ def test_truncated_log_is_an_error_or_recovered(real, tmp_path):
     assert 0.4 * full.n < fd.n < 0.6 * full.n
     np.testing.assert_array_equal(fd.omega, full.omega[: fd.n])
     np.testing.assert_array_equal(fd.t, full.t[: fd.n])
+    # Cut right after the first records (a record boundary): no trailer.
+    _, types, start = parse_header(raw, path)
+    sizes = {eid: et.dtype.itemsize for eid, et in types.items()}
+    end = start
+    for _ in range(3):
+        end += sizes[int.from_bytes(raw[end:end + 2], "little")]
+    cut.write_bytes(raw[:end])
+    with pytest.raises(FlightLogError, match="truncated: no CRC-32 trailer after the last record"):
+        read_crazyflie_sd(cut)
 
 
 def test_flipped_byte_fails_the_crc(real, tmp_path):

@@ -182,10 +182,12 @@ def read_events(path: str | Path, *, recover: bool = False) -> SdLog:
         last = _last_time(buf, offsets, ts_type, ts_unit)
         if pos == n - 4:
             stored, computed = int.from_bytes(buf[-4:], "little"), zlib.crc32(buf[:-4])
-            problems.append(f"CRC-32 mismatch (stored 0x{stored:08x}, computed 0x{computed:08x}): "
-                            "corrupted data somewhere in the records")
+            problems.append(f"CRC-32 mismatch (stored 0x{stored:08x}, computed 0x{computed:08x}): the records "
+                            "decode but some bytes are corrupted (or the file was cut at a record boundary)")
         elif how == "unknown":
             problems.append(f"corrupted record at byte {pos} of {n} (unknown event id), after {last}")
+        elif how == "end":
+            problems.append(f"truncated: no CRC-32 trailer after the last record, {last}")
         else:
             problems.append(f"truncated: the file ends inside a record at byte {pos} of {n} with no "
                             f"CRC-32 trailer, after {last}")
@@ -245,13 +247,14 @@ def read_crazyflie_sd(path: str | Path, *, recover: bool = False, require: tuple
         raise FlightLogError(path, "events", f"no event holds a known channel (events: {', '.join(log.events)})")
     rec = log.events[base]
     _, ts_unit = TIMESTAMP[log.version]
-    t_log = rec["timestamp"].astype(np.float64) * ts_unit
-    keep = checks.increasing(path, f"{base}.timestamp", t_log)
-    rec, t_log = rec[keep], t_log[keep]
+    ts0 = int(rec["timestamp"][0]) if rec.size else 0
+    t = _times(rec, ts0, ts_unit)
+    keep = checks.increasing(path, f"{base}.timestamp", t)
+    rec, t = rec[keep], t[keep]
     if rec.size < 2:
         raise FlightLogError(path, base, f"only {rec.size} sample(s)")
-    t0 = float(t_log[0])
-    t = t_log - t0
+    ts0 = int(rec["timestamp"][0])  # the first sample kept
+    t = _times(rec, ts0, ts_unit)
     gaps = {base: checks.gaps(path, f"{base}.timestamp", t)}
     names = set(rec.dtype.names)
     out: dict[str, np.ndarray | None] = {}
@@ -276,10 +279,10 @@ def read_crazyflie_sd(path: str | Path, *, recover: bool = False, require: tuple
         out["q_WB"] = quaternions(checks.unit_quaternions(path, "stateEstimate.q", t, out["q_WB"]), Frame.ENU)
     if out["vbat"] is not None:
         out["vbat"] = out["vbat"][:, 0]
-    mocap = _mocap(path, log, base, ts_unit, t0, gaps)
+    mocap = _mocap(path, log, base, ts_unit, ts0, gaps)
     meta = {
         "path": str(path), "format_version": log.version, "time_base_event": base,
-        "rate_hz": float(1.0 / np.median(np.diff(t))), "t0_log_s": t0,
+        "rate_hz": float(1.0 / np.median(np.diff(t))), "t0_log_s": ts0 * ts_unit,
         "events": {name: {"records": int(r.size), "variables": list(r.dtype.names[2:])}
                    for name, r in log.events.items()},
         "original_frame": "world ENU (z up), body FLU (x forward, y left, z up)",
@@ -291,15 +294,20 @@ def read_crazyflie_sd(path: str | Path, *, recover: bool = False, require: tuple
     return fd.require(*require)
 
 
-def _mocap(path: Path, log: SdLog, base: str, ts_unit: float, t0: float,
+def _times(rec: np.ndarray, ts0: int, ts_unit: float) -> np.ndarray:
+    """Record times [s] from the time stamp ``ts0`` (integer difference first: no rounding)."""
+    return (rec["timestamp"].astype(np.int64) - np.int64(ts0)).astype(np.float64) * ts_unit
+
+
+def _mocap(path: Path, log: SdLog, base: str, ts_unit: float, ts0: int,
            gaps: dict[str, list]) -> dict[str, np.ndarray | None]:
     none = {"mocap_t": None, "mocap_p_W": None, "mocap_q_WB": None}
     for name, rec in log.events.items():
         if name == base or not set(MOCAP_VARIABLES["mocap_p_W"]) <= set(rec.dtype.names):
             continue
-        t_log = rec["timestamp"].astype(np.float64) * ts_unit
-        keep = checks.increasing(path, f"{name}.timestamp", t_log)
-        rec, tm = rec[keep], t_log[keep] - t0
+        tm = _times(rec, ts0, ts_unit)
+        keep = checks.increasing(path, f"{name}.timestamp", tm)
+        rec, tm = rec[keep], tm[keep]
         if rec.size == 0:
             return none
         gaps[name] = checks.gaps(path, f"{name}.timestamp", tm)
