@@ -23,6 +23,8 @@ back-right). Other rotor counts keep PX4's order.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -176,6 +178,121 @@ def _pwm_to_unit(lo: np.ndarray, hi: np.ndarray):
     return lambda x: np.clip((x - lo) / (hi - lo), 0.0, 1.0)
 
 
+@dataclass
+class _Channel:
+    """One channel as logged: its topic, values (n, k), resampling rule and what the checks need."""
+
+    topic: _Topic
+    x: np.ndarray
+    how: str  # "as-is" (on the time base), "linear", "quat" or "hold"
+    fields: list[str]
+    together: bool  # components of one vector (for the stuck check)
+    invalid: np.ndarray | None = None  # samples PX4 flags invalid (set to NaN)
+    post: Callable[[np.ndarray], np.ndarray] | None = None  # conversion after the checks
+
+
+def _channels(path: Path, ulog, topics: dict[str, _Topic], n: int, order: list[int],
+              commands: str) -> tuple[dict[str, _Channel], str | None]:
+    """The logged channels by name (quadsim rotor order), and how motor_cmd was made."""
+    raw: dict[str, _Channel] = {}
+
+    def take(channel: str, topic: str, fields: list[str], how: str, scale=1.0, valid=None, together=True):
+        tp = topics.get(topic)
+        if tp is None or not tp.has(fields):
+            return
+        x = tp.cols(fields) * scale
+        bad = None
+        if valid is not None:
+            ok = valid(tp)
+            if not ok.any():
+                warn(path, f"{topic}.{'/'.join(fields)}", f"never flagged valid by PX4: {channel} left out")
+                return
+            if not ok.all():
+                bad = ~ok
+                x[bad] = np.nan
+        raw[channel] = _Channel(tp, x, how, fields, together, bad)
+
+    take("w_B", "sensor_combined", ["gyro_rad[0]", "gyro_rad[1]", "gyro_rad[2]"], "as-is")
+    take("f_B", "sensor_combined", ["accelerometer_m_s2[0]", "accelerometer_m_s2[1]", "accelerometer_m_s2[2]"],
+         "as-is")
+    take("q_WB", "vehicle_attitude", ["q[0]", "q[1]", "q[2]", "q[3]"], "quat")
+    take("p_W", "vehicle_local_position", ["x", "y", "z"], "linear", valid=_flags("xy_valid", "z_valid"))
+    take("v_W", "vehicle_local_position", ["vx", "vy", "vz"], "linear", valid=_flags("v_xy_valid", "v_z_valid"))
+    esc = topics.get("esc_status")
+    if esc is not None:
+        fields = []
+        for k in range(n):  # Motor k+1: the ESC whose actuator_function says so, else ESC k
+            func = [i for i in range(8) if f"esc[{i}].actuator_function" in esc.data
+                    and int(esc.data[f"esc[{i}].actuator_function"][0]) == MOTOR_FUNCTION_1 + k]
+            fields.append(f"esc[{func[0] if func else k}].esc_rpm")
+        take("omega", "esc_status", [fields[k] for k in order], "linear", scale=RPM_TO_RAD_S, together=False)
+    cmd_how = None
+    motor_fields = [f"control[{order[i]}]" for i in range(n)]
+    use_motors = commands == "actuator_motors" or (
+        commands == "auto" and "actuator_motors" in topics and topics["actuator_motors"].has(motor_fields))
+    if use_motors:
+        take("motor_cmd", "actuator_motors", motor_fields, "hold", together=False)
+        cmd_how = "actuator_motors.control (normalised thrust command 0..1)"
+    elif "actuator_outputs" in topics:
+        cols = _motor_columns(ulog, topics["actuator_outputs"], n)
+        if cols is not None:
+            pwm_lo, pwm_hi, how = _pwm_limits(ulog, cols)
+            take("motor_cmd", "actuator_outputs", [cols[order[i]] for i in range(n)], "hold", together=False)
+            raw["motor_cmd"].post = _pwm_to_unit(pwm_lo[order], pwm_hi[order])
+            cmd_how = f"actuator_outputs PWM [us] -> (pwm - min)/(max - min), clipped to 0..1, limits {how}"
+    if commands != "auto" and "motor_cmd" not in raw:
+        raise FlightLogError(path, commands, f"commands={commands!r}: the topic or its motor fields are not in the log")
+    take("vbat", "battery_status", ["voltage_v"], "linear", together=False)
+    return raw, cmd_how
+
+
+def _resample(path: Path, topics: dict[str, _Topic], raw: dict[str, _Channel]):
+    """``(t, t0_us, channels, gaps)``: every channel on the IMU's times, by the module's rule."""
+    imu = topics["sensor_combined"]
+    lo, hi = imu.t[0], imu.t[-1]
+    for ch in raw.values():
+        lo, hi = max(lo, ch.topic.t[0]), min(hi, ch.topic.t[-1])
+    keep = (imu.t >= lo) & (imu.t <= hi)
+    if keep.sum() < 2:
+        raise FlightLogError(path, "time", "the topics do not overlap in time")
+    t0_us = int(imu.us[imu.keep][np.flatnonzero(keep)[0]])
+    for tp in topics.values():
+        tp.rebase(path, t0_us)
+    t = imu.t[keep]
+    gaps: dict[str, list] = {}
+    out: dict[str, np.ndarray | None] = dict.fromkeys(("p_W", "q_WB", "v_W", "w_B", "f_B", "omega",
+                                                       "motor_cmd", "vbat"))
+    for channel, ch in raw.items():
+        tp = ch.topic
+        if tp.name not in gaps:
+            gaps[tp.name] = checks.gaps(path, f"{tp.name}.timestamp", tp.t)
+            cut = max(tp.t[0] - imu.t[0], 0.0) + max(imu.t[-1] - tp.t[-1], 0.0)
+            if cut > max(1.0, 0.05 * (imu.t[-1] - imu.t[0])):
+                warn(path, tp.name, f"covers only {span(tp.t[0], tp.t[-1])} of the IMU's "
+                     f"{span(imu.t[0], imu.t[-1])}: the table is cut to that span")
+        if ch.invalid is not None:
+            bad = ch.invalid
+            warn(path, f"{tp.name}.{'/'.join(ch.fields)}", f"flagged invalid by PX4 at {int(bad.sum())} "
+                 f"sample(s), set to NaN: {span(tp.t[bad][0], tp.t[bad][-1])}")
+        else:
+            checks.values(path, [f"{tp.name}.{f}" for f in ch.fields], tp.t, ch.x, together=ch.together)
+        x = ch.post(ch.x) if ch.post else ch.x
+        if ch.how == "as-is":
+            y = x[keep]
+        elif ch.how == "quat":
+            y = _interp_quat(tp.t, x, t)
+        elif ch.how == "hold":
+            y = _hold(tp.t, x, t)
+        else:
+            y = _interp(tp.t, x, t)
+        for a, b in gaps[tp.name]:
+            y[(t > a) & (t < b)] = np.nan
+        out[channel] = y
+    if out["vbat"] is not None:
+        out["vbat"] = out["vbat"][:, 0]
+    return t, t0_us, out, gaps
+
+
 def read_ulog(path: str | Path, *, commands: str = "auto", require: tuple[str, ...] = ()) -> FlightData:
     """Read a PX4 ULog into a :class:`FlightData` (NED/FRD, SI); resampling rule in the module doc.
 
@@ -205,102 +322,10 @@ def read_ulog(path: str | Path, *, commands: str = "auto", require: tuple[str, .
     if _topic(ulog, "sensor_combined") is None:
         raise FlightLogError(path, "sensor_combined", "topic not in the log: it is the time base (IMU)")
     topics = {name: _Topic(d) for name in TOPICS if (d := _topic(ulog, name)) is not None}
-    imu = topics["sensor_combined"]
     n = _n_rotors(path, ulog)
     order, rotor_map = rotor_order(path, ulog, n)
-    # channel -> topic, values, resampling, field names, are they one vector, PX4-invalid mask
-    raw: dict[str, tuple[_Topic, np.ndarray, str, list[str], bool, np.ndarray | None]] = {}
-
-    def take(channel: str, topic: str, fields: list[str], how: str, scale=1.0, valid=None, together=True):
-        tp = topics.get(topic)
-        if tp is None or not tp.has(fields):
-            return
-        x = tp.cols(fields) * scale
-        bad = None
-        if valid is not None:
-            ok = valid(tp)
-            if not ok.any():
-                warn(path, f"{topic}.{'/'.join(fields)}", f"never flagged valid by PX4: {channel} left out")
-                return
-            if not ok.all():
-                bad = ~ok
-                x[bad] = np.nan
-        raw[channel] = (tp, x, how, fields, together, bad)
-
-    gyro = ["gyro_rad[0]", "gyro_rad[1]", "gyro_rad[2]"]
-    acc = ["accelerometer_m_s2[0]", "accelerometer_m_s2[1]", "accelerometer_m_s2[2]"]
-    take("w_B", "sensor_combined", gyro, "as-is")
-    take("f_B", "sensor_combined", acc, "as-is")
-    take("q_WB", "vehicle_attitude", ["q[0]", "q[1]", "q[2]", "q[3]"], "quat")
-    take("p_W", "vehicle_local_position", ["x", "y", "z"], "linear", valid=_flags("xy_valid", "z_valid"))
-    take("v_W", "vehicle_local_position", ["vx", "vy", "vz"], "linear", valid=_flags("v_xy_valid", "v_z_valid"))
-    esc = topics.get("esc_status")
-    if esc is not None:
-        fields = []
-        for k in range(n):  # Motor k+1: the ESC whose actuator_function says so, else ESC k
-            func = [i for i in range(8) if f"esc[{i}].actuator_function" in esc.data
-                    and int(esc.data[f"esc[{i}].actuator_function"][0]) == MOTOR_FUNCTION_1 + k]
-            fields.append(f"esc[{func[0] if func else k}].esc_rpm")
-        take("omega", "esc_status", [fields[k] for k in order], "linear", scale=RPM_TO_RAD_S, together=False)
-    cmd_how = None
-    post = {}  # channel -> conversion applied after the checks (which see the logged values)
-    motor_fields = [f"control[{order[i]}]" for i in range(n)]
-    use_motors = commands == "actuator_motors" or (
-        commands == "auto" and "actuator_motors" in topics and topics["actuator_motors"].has(motor_fields))
-    if use_motors:
-        take("motor_cmd", "actuator_motors", motor_fields, "hold", together=False)
-        cmd_how = "actuator_motors.control (normalised thrust command 0..1)"
-    elif "actuator_outputs" in topics:
-        cols = _motor_columns(ulog, topics["actuator_outputs"], n)
-        if cols is not None:
-            pwm_lo, pwm_hi, how = _pwm_limits(ulog, cols)
-            take("motor_cmd", "actuator_outputs", [cols[order[i]] for i in range(n)], "hold", together=False)
-            post["motor_cmd"] = _pwm_to_unit(pwm_lo[order], pwm_hi[order])
-            cmd_how = f"actuator_outputs PWM [us] -> (pwm - min)/(max - min), clipped to 0..1, limits {how}"
-    if commands != "auto" and "motor_cmd" not in raw:
-        raise FlightLogError(path, commands, f"commands={commands!r}: the topic or its motor fields are not in the log")
-    take("vbat", "battery_status", ["voltage_v"], "linear", together=False)
-    # The time base: IMU samples within every used topic's span; t = 0 at its first sample.
-    lo, hi = imu.t[0], imu.t[-1]
-    for tp, *_ in raw.values():
-        lo, hi = max(lo, tp.t[0]), min(hi, tp.t[-1])
-    keep = (imu.t >= lo) & (imu.t <= hi)
-    if keep.sum() < 2:
-        raise FlightLogError(path, "time", "the topics do not overlap in time")
-    t0_us = int(imu.us[imu.keep][np.flatnonzero(keep)[0]])
-    for tp in topics.values():
-        tp.rebase(path, t0_us)
-    t = imu.t[keep]
-    gaps: dict[str, list] = {}
-    out: dict[str, np.ndarray | None] = {c: None for c in ("p_W", "q_WB", "v_W", "w_B", "f_B", "omega",
-                                                         "motor_cmd", "vbat")}
-    for channel, (tp, x, how, fields, together, bad) in raw.items():
-        if tp.name not in gaps:
-            gaps[tp.name] = checks.gaps(path, f"{tp.name}.timestamp", tp.t)
-            cut = max(tp.t[0] - imu.t[0], 0.0) + max(imu.t[-1] - tp.t[-1], 0.0)
-            if cut > max(1.0, 0.05 * (imu.t[-1] - imu.t[0])):
-                warn(path, tp.name, f"covers only {span(tp.t[0], tp.t[-1])} of the IMU's "
-                     f"{span(imu.t[0], imu.t[-1])}: the table is cut to that span")
-        if bad is not None:
-            warn(path, f"{tp.name}.{'/'.join(fields)}", f"flagged invalid by PX4 at {int(bad.sum())} "
-                 f"sample(s), set to NaN: {span(tp.t[bad][0], tp.t[bad][-1])}")
-        else:
-            checks.values(path, [f"{tp.name}.{f}" for f in fields], tp.t, x, together=together)
-        if channel in post:
-            x = post[channel](x)
-        if how == "as-is":
-            y = x[keep]
-        elif how == "quat":
-            y = _interp_quat(tp.t, x, t)
-        elif how == "hold":
-            y = _hold(tp.t, x, t)
-        else:
-            y = _interp(tp.t, x, t)
-        for a, b in gaps[tp.name]:
-            y[(t > a) & (t < b)] = np.nan
-        out[channel] = y
-    if out["vbat"] is not None:
-        out["vbat"] = out["vbat"][:, 0]
+    raw, cmd_how = _channels(path, ulog, topics, n, order, commands)
+    t, t0_us, out, gaps = _resample(path, topics, raw)
     for d in getattr(ulog, "dropouts", []):
         if d.duration > 0:
             ts = (d.timestamp - t0_us) * 1e-6
@@ -314,7 +339,7 @@ def read_ulog(path: str | Path, *, commands: str = "auto", require: tuple[str, .
         "path": str(path), "time_base": "sensor_combined", "t0_log_us": t0_us,
         "rate_hz": float(1.0 / np.median(np.diff(t))),
         "topics": {name: int(tp.t.size) for name, tp in topics.items()},
-        "resampling": {c: raw[c][2] for c in raw}, "original_frame": "world NED, body FRD (PX4)",
+        "resampling": {c: raw[c].how for c in raw}, "original_frame": "world NED, body FRD (PX4)",
         "rotor_map": rotor_map, "rotor_spin": spins, "n_rotors": n, "motor_cmd": cmd_how,
         "gaps": gaps, "sys_name": ulog.msg_info_dict.get("sys_name"), "ver_hw": ulog.msg_info_dict.get("ver_hw"),
         "ver_sw": ulog.msg_info_dict.get("ver_sw"),
