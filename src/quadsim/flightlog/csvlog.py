@@ -69,10 +69,49 @@ def _directives(path: Path) -> tuple[dict[str, str], int]:
     return out, skip
 
 
-def read_csv(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
-    """Read a flight log in quadsim's CSV layout (module doc) into a :class:`FlightData`."""
+def _axes(ch: str, a: np.ndarray, frame: Frame) -> np.ndarray:
+    """Channel ``ch`` between NED/FRD and ``frame`` (an involution: reading and writing share it)."""
+    if ch in WORLD:
+        return world_vectors(a, frame)
+    if ch in BODY:
+        return body_vectors(a, frame)
+    if ch in ATTITUDE:
+        return quaternions(np.array(a), frame)
+    return a
+
+
+def _read_columns(path: Path, skip: int) -> dict[str, dict[str, tuple[np.ndarray, str]]]:
+    """``{channel: {column: (SI values, unit as written)}}`` of the table after ``skip`` lines."""
     import pandas as pd
 
+    try:
+        df = pd.read_csv(path, skiprows=skip, skipinitialspace=True, keep_default_na=False,
+                         na_values=["", "nan", "NaN", "NAN"])
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
+        raise FlightLogError(path, "", f"not a readable CSV table: {str(e).splitlines()[0]}") from None
+    columns: dict[str, dict[str, tuple[np.ndarray, str]]] = {}
+    for head in df.columns:
+        m = _HEADER.match(str(head))
+        ch = _column_channel(m.group(1)) if m else None
+        if ch is None:
+            warn(path, str(head), "unknown column, ignored (the layout is in docs/flightlog.md)")
+            continue
+        name, unit = m.group(1), (m.group(2) or "").strip()
+        if unit not in UNITS[ch]:
+            raise FlightLogError(path, str(head), f"unit [{unit}] not accepted for {name}: use one of "
+                                 f"{', '.join('[' + u + ']' for u in UNITS[ch] if u)}")
+        col = df[head]
+        if col.dtype.kind not in "fiu":  # some field is not a number
+            bad = np.isnan(pd.to_numeric(col, errors="coerce").to_numpy(np.float64)) & col.notna().to_numpy()
+            row = int(np.flatnonzero(bad)[0])
+            raise FlightLogError(path, str(head), f"row {skip + 2 + row} holds "
+                                 f"{str(col.iloc[row]).strip()!r}, not a number")
+        columns.setdefault(ch, {})[name] = (col.to_numpy(np.float64) * UNITS[ch][unit], unit)
+    return columns
+
+
+def read_csv(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
+    """Read a flight log in quadsim's CSV layout (module doc) into a :class:`FlightData`."""
     path = Path(path)
     try:
         directives, skip = _directives(path)
@@ -83,90 +122,55 @@ def read_csv(path: str | Path, *, require: tuple[str, ...] = ()) -> FlightData:
         raise FlightLogError(path, "frame", "declare the axes in a comment line before the header: "
                              "'# frame: NED' (world NED, body FRD) or '# frame: ENU' (world ENU, body FLU)")
     frame = Frame(frame_text)
-    try:
-        df = pd.read_csv(path, skiprows=skip, skipinitialspace=True, keep_default_na=False,
-                         na_values=["", "nan", "NaN", "NAN"])
-    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as e:
-        raise FlightLogError(path, "", f"not a readable CSV table: {str(e).splitlines()[0]}") from None
-    columns: dict[str, dict[str, tuple[np.ndarray, str]]] = {}
-    for head in df.columns:
-        m = _HEADER.match(str(head))
-        name, unit = (m.group(1), (m.group(2) or "").strip()) if m else (str(head), "")
-        ch = _column_channel(name) if m else None
-        if ch is None:
-            warn(path, str(head), "unknown column, ignored (the layout is in docs/flightlog.md)")
-            continue
-        if unit not in UNITS[ch]:
-            raise FlightLogError(path, str(head), f"unit [{unit}] not accepted for {name}: use one of "
-                                 f"{', '.join('[' + u + ']' for u in UNITS[ch] if u)}")
-        col = df[head]
-        if col.dtype.kind not in "fiu":  # some field is not a number
-            text = col.astype(str).str.strip()
-            vals = pd.to_numeric(col, errors="coerce").to_numpy(np.float64)
-            bad = np.isnan(vals) & col.notna().to_numpy()
-            row = int(np.flatnonzero(bad)[0])
-            raise FlightLogError(path, str(head), f"row {skip + 2 + row} holds {text.iloc[row]!r}, not a number")
-        vals = col.to_numpy(np.float64)
-        columns.setdefault(ch, {})[name] = (vals * UNITS[ch][unit], unit)
+    columns = _read_columns(path, skip)
     if "t" not in columns:
         raise FlightLogError(path, "t", "no time column (header 't[s]')")
     t_all = columns.pop("t")["t"][0]
-    arrays: dict[str, np.ndarray] = {}
-    for ch, cols in columns.items():
-        want = _expected(path, ch, cols)
-        arrays[ch] = np.column_stack([cols[c][0] for c in want])
-    mocap_names = [c for c in arrays if c in MOCAP_CHANNELS]
-    sample_names = [c for c in arrays if c in CHANNELS]
-    def has(names: list[str]) -> np.ndarray:  # rows with a value in any of these channels
-        rows = np.zeros(t_all.size, bool)
-        for c in names:
-            rows |= np.isfinite(arrays[c]).any(axis=1)
-        return rows
-
-    is_sample = has(sample_names) | ~has(mocap_names)  # a row of mocap values only is just a pose
     if not np.isfinite(t_all).all():
         row = skip + 2 + int(np.flatnonzero(~np.isfinite(t_all))[0])
         raise FlightLogError(path, "t", f"empty or NaN time at row {row}")
-    out: dict[str, np.ndarray | None] = {}
-    t = t_all[is_sample]
+    names = {ch: _expected(path, ch, cols) for ch, cols in columns.items()}
+    arrays = {ch: np.column_stack([columns[ch][c][0] for c in names[ch]]) for ch in columns}
+
+    def has(channels) -> np.ndarray:  # rows with a value in any of these channels
+        rows = np.zeros(t_all.size, bool)
+        for c in channels:
+            rows |= np.isfinite(arrays[c]).any(axis=1)
+        return rows
+
+    mocap_names = [c for c in arrays if c in MOCAP_CHANNELS]
+    sample_names = [c for c in arrays if c in CHANNELS]
+    sample_rows = has(sample_names) | ~has(mocap_names)  # a row of mocap values only is just a pose
+    t = t_all[sample_rows]
     keep = checks.increasing(path, "t", t)
     if keep.sum() < 2:
         raise FlightLogError(path, "t", f"only {int(keep.sum())} sample row(s)")
-    t, t0 = t[keep], t[keep][0]
-    gaps = {"samples": checks.gaps(path, "t", t - t0)}
+    t0 = t[keep][0]
+    t = t[keep] - t0
+    gaps = {"samples": checks.gaps(path, "t", t)}
+    out: dict[str, np.ndarray | None] = {"mocap_t": None}
     for ch in sample_names:
-        out[ch] = arrays[ch][is_sample][keep]
-        checks.values(path, list(_expected(path, ch, columns[ch])), t - t0, out[ch],
-                      together=ch not in ("omega", "motor_cmd"))
-    mocap: dict[str, np.ndarray | None] = {"mocap_t": None}
-    if mocap_names:
-        rows = has(mocap_names)
-        if rows.any():
-            tm = t_all[rows]
-            mk = checks.increasing(path, "t (motion capture rows)", tm)
-            mocap["mocap_t"] = tm[mk] - t0
-            gaps["mocap"] = checks.gaps(path, "t (motion capture rows)", mocap["mocap_t"])
-            for ch in mocap_names:
-                mocap[ch] = arrays[ch][rows][mk]
-                checks.values(path, list(_expected(path, ch, columns[ch])), mocap["mocap_t"], mocap[ch], together=True)
-    for ch in list(out) + [c for c in mocap if c != "mocap_t"]:
-        d = out if ch in out else mocap
-        if d[ch] is None:
-            continue
-        if ch in WORLD:
-            d[ch] = world_vectors(d[ch], frame)
-        elif ch in BODY:
-            d[ch] = body_vectors(d[ch], frame)
-        elif ch in ATTITUDE:
-            times = t - t0 if ch in out else mocap["mocap_t"]
-            d[ch] = quaternions(checks.unit_quaternions(path, ch, times, d[ch]), frame)
+        out[ch] = arrays[ch][sample_rows][keep]
+        checks.values(path, list(names[ch]), t, out[ch], together=ch not in ("omega", "motor_cmd"))
+    rows = has(mocap_names)
+    if rows.any():
+        tm = t_all[rows] - t0
+        mk = checks.increasing(path, "t (motion capture rows)", tm)
+        out["mocap_t"] = tm[mk]
+        gaps["mocap"] = checks.gaps(path, "t (motion capture rows)", out["mocap_t"])
+        for ch in mocap_names:
+            out[ch] = arrays[ch][rows][mk]
+            checks.values(path, list(names[ch]), out["mocap_t"], out[ch], together=True)
+    for ch in ATTITUDE:
+        if ch in out:
+            out[ch] = checks.unit_quaternions(path, ch, t if ch in CHANNELS else out["mocap_t"], out[ch])
+    out = {ch: (a if ch == "mocap_t" or a is None else _axes(ch, a, frame)) for ch, a in out.items()}
     if "vbat" in out:
         out["vbat"] = out["vbat"][:, 0]
     meta = {"path": str(path), "original_frame": "world NED, body FRD" if frame is Frame.NED
             else "world ENU, body FLU", "units": {c: u for cols in columns.values() for c, (_, u) in cols.items()},
             "gaps": gaps, "directives": directives, "rotor_map": "as in the file (quadsim numbering)"}
-    name = directives.get("name") or path.stem
-    fd = FlightData(name=name, source="csv", t=t - t0, meta=meta, **out, **mocap)
+    fd = FlightData(name=directives.get("name") or path.stem, source="csv", t=t, meta=meta, **out)
     return fd.require(*require)
 
 
@@ -188,20 +192,11 @@ def write_csv(fd: FlightData, path: str | Path, *, frame: str | Frame = Frame.NE
     frame = Frame(str(getattr(frame, "value", frame)).upper())
     path = Path(path)
     head, cols = ["t[s]"], [fd.t]
-
-    def conv(ch: str, a: np.ndarray) -> np.ndarray:
-        if ch in WORLD:
-            return world_vectors(a, frame)
-        if ch in BODY:
-            return body_vectors(a, frame)
-        if ch in ATTITUDE:
-            return quaternions(np.array(a), frame)
-        return a
     unit = lambda ch: "" if channel_unit(ch) == "1" else f"[{channel_unit(ch)}]"
     for ch in CHANNELS:
         a = getattr(fd, ch)
         if a is not None:
-            a = conv(ch, a.reshape(fd.n, -1))
+            a = _axes(ch, a.reshape(fd.n, -1), frame)
             names = channel_columns(ch, a.shape[1])
             head += [c + unit(ch) for c in names]
             cols += [a[:, k] for k in range(a.shape[1])]
@@ -212,7 +207,7 @@ def write_csv(fd: FlightData, path: str | Path, *, frame: str | Frame = Frame.NE
         for ch in MOCAP_CHANNELS:
             a = getattr(fd, ch)
             if a is not None:
-                a = conv(ch, a)
+                a = _axes(ch, a, frame)
                 head += [c + unit(ch) for c in channel_columns(ch, 0)]
                 mcols += [a[:, k] for k in range(a.shape[1])]
         mrows = np.full((fd.mocap_t.size, len(head)), np.nan)
