@@ -71,3 +71,10 @@ def test_dispatch_by_content(cf_log, ulog_file, tmp_path):
         read_flight(tmp_path / "missing")
     with pytest.raises(FlightLogError, match="option not accepted for a csv log"):
         read_flight(csv, recover=True)
+
+
+def test_error_and_warning_lines():
+    e = FlightLogError("/data/flights/jana00", "rpm.m3", "not in the log\nat all")
+    assert str(e) == "jana00: rpm.m3: not in the log\\nat all" and isinstance(e, ValueError)
+    assert (e.path, e.channel) == ("/data/flights/jana00", "rpm.m3")
+    assert str(FlightLogError("jana00 and jana02 overlap")) == "jana00 and jana02 overlap"

@@ -13,10 +13,17 @@ def span(t0: float, t1: float) -> str:
 
 
 class FlightLogError(ValueError):
-    """A log that cannot be read as asked. ``str(error)`` is ``"<file>: <channel>: <reason>"``."""
+    """A log that cannot be read as asked. ``str(error)`` is ``"<file>: <channel>: <reason>"``.
 
-    def __init__(self, path: str | Path, channel: str, reason: str) -> None:
-        self.path, self.channel, self.reason = str(path), channel, reason
+    ``FlightLogError(path, channel, reason)``; a single argument is taken as the whole message.
+    """
+
+    def __init__(self, path: str | Path, channel: str | None = None, reason: str | None = None) -> None:
+        if channel is None and reason is None:
+            self.path, self.channel, self.reason = "", "", str(path)
+            super().__init__(one_line(str(path)))
+            return
+        self.path, self.channel, self.reason = str(path), channel or "", reason or ""
         parts = [one_line(p) for p in (Path(path).name, channel, reason) if p]
         super().__init__(": ".join(parts))
 
