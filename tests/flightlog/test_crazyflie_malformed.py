@@ -106,7 +106,11 @@ def test_missing_channel_warns_and_require_fails(real, tmp_path):
     assert fd.omega is None and fd.f_B is not None
     assert any(m.startswith("no_m3: rpm.m3: not in the log while rpm.m1, rpm.m2, rpm.m4 are: omega left out")
                for m in msgs)
-    with pytest.raises(FlightLogError, match=r"^no_m3: omega: not in the log \(it holds p_W, q_WB"):
+    with (
+        pytest.raises(FlightLogError, match=r"^no_m3: omega: not in the log \(it holds p_W, q_WB"),
+        warnings.catch_warnings(),
+    ):
+        warnings.simplefilter("ignore", FlightLogWarning)
         read_flight(p, require=("omega", "f_B"))
     # The whole group absent (a Crazyflie without the RPM deck): no warning, no channel.
     p2 = tmp_path / "no_rpm"

@@ -87,7 +87,11 @@ def test_bench_log_without_valid_position(ulog_file):
     # Never armed: outputs at the disarmed PWM (900 us, below PWM_MIN 1075) -> 0, and reported.
     assert fd.motor_cmd.max() == 0.0 and "PWM_MIN/PWM_MAX" in fd.meta["motor_cmd"]
     assert any("actuator_outputs.output[0]: constant (= 900) over the whole log" in m for m in msgs)
-    with pytest.raises(FlightLogError, match=r"^sample.ulg: p_W, omega: not in the log"):
+    with (
+        pytest.raises(FlightLogError, match=r"^sample.ulg: p_W, omega: not in the log"),
+        warnings.catch_warnings(),
+    ):
+        warnings.simplefilter("ignore", FlightLogWarning)
         read_flight(ulog_file("sample.ulg"), require=("p_W", "omega", "f_B"))
 
 
@@ -128,7 +132,11 @@ def test_pwm_outputs_as_commands(ulog_file):
     # SITL maps thrust 0..1 onto 1000..2000 us: the same command within a PWM step (1 us = 0.001).
     np.testing.assert_allclose(fd_o.motor_cmd[flying], fd_m.motor_cmd[flying], atol=2e-3)
     assert fd_o.motor_cmd.min() == 0.0  # disarmed 900 us, clipped
-    with pytest.raises(FlightLogError, match=r"^sample.ulg: actuator_motors: commands='actuator_motors'"):
+    with (
+        pytest.raises(FlightLogError, match=r"^sample.ulg: actuator_motors: commands='actuator_motors'"),
+        warnings.catch_warnings(),
+    ):
+        warnings.simplefilter("ignore", FlightLogWarning)
         read_ulog(ulog_file("sample.ulg"), commands="actuator_motors")
     with pytest.raises(FlightLogError, match="'pwm' is not one of auto, actuator_motors, actuator_outputs"):
         read_ulog(path, commands="pwm")
