@@ -1,7 +1,7 @@
 """Scenario tables of a closed-loop flight: ``[controller]``, ``[reference]``, ``[limits]``, ``[actuators]``.
 
-Same strictness as :mod:`quadsim.io.scenario` (unknown keys are errors, no NaN/inf, strict
-types). Positions, velocities and yaw angles are in the scenario's frame (``simulation.frame``,
+Same strictness as the other tables (:class:`~quadsim.io.schema.StrictModel`: unknown keys are
+errors, no NaN/inf, strict types); validators name keys relative to their table. Positions, velocities and yaw angles are in the scenario's frame (``simulation.frame``,
 NED by default) and converted at build time (:mod:`quadsim.sim.fly_closed`). Angles with a
 ``_deg`` suffix are in degrees, all other values SI.
 
@@ -14,14 +14,10 @@ from __future__ import annotations
 import math
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from quadsim.io.errors import KeyedValueError, ScenarioError
-
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
-PosVec3 = Annotated[list[Annotated[float, Field(ge=0)]], Field(min_length=3, max_length=3)]
-Pos = Annotated[float, Field(gt=0)]
-NonNeg = Annotated[float, Field(ge=0)]
+from quadsim.io.schema import NonNeg, NonNegVec3, Pos, StrictModel, Vec3
 
 #: Default rotor speed limits [rad/s] of the presets, from model-spec section 10:
 #: Crazyflie PWM map at u = 65535 (0.04076521 * 65535 + 380.8359), F450 throttle map at sigma = 1
@@ -34,60 +30,56 @@ PERIOD_TOL = 1e-9
 HOVER_SPEED_FACTOR = 2.0
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
-
-
-class PIDSpec(_Strict):
+class PIDSpec(StrictModel):
     """``[controller.pid]``: any subset of :class:`quadsim.control.tuning.PIDGains`; the rest default."""
 
-    kp_pos: PosVec3 | None = None  # 1/s
-    kp_vel: PosVec3 | None = None  # 1/s
-    ki_vel: PosVec3 | None = None  # 1/s^2
-    kd_vel: PosVec3 | None = None  # 1
-    i_vel_max: PosVec3 | None = None  # m/s^2
+    kp_pos: NonNegVec3 | None = None  # 1/s
+    kp_vel: NonNegVec3 | None = None  # 1/s
+    ki_vel: NonNegVec3 | None = None  # 1/s^2
+    kd_vel: NonNegVec3 | None = None  # 1
+    i_vel_max: NonNegVec3 | None = None  # m/s^2
     v_max_xy: Pos | None = None  # m/s
     v_max_z: Pos | None = None  # m/s
     ff_vel: Annotated[float, Field(ge=0, le=1)] | None = None
     ff_acc: Annotated[float, Field(ge=0, le=1)] | None = None
     tilt_max_deg: Annotated[float, Field(gt=0, lt=90)] | None = None  # deg
-    kp_att: PosVec3 | None = None  # 1/s
-    rate_max: PosVec3 | None = None  # rad/s
-    kp_rate: PosVec3 | None = None  # 1/s
-    ki_rate: PosVec3 | None = None  # 1/s^2
-    kd_rate: PosVec3 | None = None  # 1
-    i_rate_max: PosVec3 | None = None  # rad/s^2
+    kp_att: NonNegVec3 | None = None  # 1/s
+    rate_max: NonNegVec3 | None = None  # rad/s
+    kp_rate: NonNegVec3 | None = None  # 1/s
+    ki_rate: NonNegVec3 | None = None  # 1/s^2
+    kd_rate: NonNegVec3 | None = None  # 1
+    i_rate_max: NonNegVec3 | None = None  # rad/s^2
 
 
-class GeometricSpec(_Strict):
+class GeometricSpec(StrictModel):
     """``[controller.geometric]``: any subset of :class:`quadsim.control.tuning.GeometricGains`."""
 
-    kx: PosVec3 | None = None  # 1/s^2
-    kv: PosVec3 | None = None  # 1/s
-    ki: PosVec3 | None = None  # 1/s^3
-    i_max: PosVec3 | None = None  # m/s^2
-    kR: PosVec3 | None = None  # 1/s^2
-    kw: PosVec3 | None = None  # 1/s
+    kx: NonNegVec3 | None = None  # 1/s^2
+    kv: NonNegVec3 | None = None  # 1/s
+    ki: NonNegVec3 | None = None  # 1/s^3
+    i_max: NonNegVec3 | None = None  # m/s^2
+    kR: NonNegVec3 | None = None  # 1/s^2
+    kw: NonNegVec3 | None = None  # 1/s
     attitude_error: Literal["quaternion", "lee2010"] | None = None
 
 
-class LQRSpec(_Strict):
+class LQRSpec(StrictModel):
     """``[controller.lqr]``: weights and options of the LQR design."""
 
     q: Annotated[list[Annotated[float, Field(ge=0)]], Field(min_length=12, max_length=15)] | None = None
     r: Annotated[list[Annotated[float, Field(gt=0)]], Field(min_length=4, max_length=4)] | None = None
     discrete: bool = False  # DARE at the control period (ZOH) instead of the CARE
     integral: bool = False  # integral action on the position error
-    i_max: PosVec3 | None = None  # m s, integral clamp
+    i_max: NonNegVec3 | None = None  # m s, integral clamp
 
 
-class ControllerSpec(_Strict):
+class ControllerSpec(StrictModel):
     """``[controller]``: which built-in controller, its rate and optional gains."""
 
     type: Literal["pid", "lqr", "geometric"]
     rate_hz: Pos = 500.0  # Hz; the physics step (simulation.dt) must divide the control period
     nominal_mass: Pos | None = None  # kg, what the controller believes (default: vehicle.mass)
-    nominal_inertia: PosVec3 | None = None  # kg m^2 principal moments believed (default: the vehicle's)
+    nominal_inertia: NonNegVec3 | None = None  # kg m^2 principal moments believed (default: the vehicle's)
     pid: PIDSpec | None = None
     lqr: LQRSpec | None = None
     geometric: GeometricSpec | None = None
@@ -96,16 +88,16 @@ class ControllerSpec(_Strict):
     def _one_table(self) -> ControllerSpec:
         for other in ("pid", "lqr", "geometric"):
             if other != self.type and getattr(self, other) is not None:
-                raise KeyedValueError(f"controller.{other}", f"given but controller.type = '{self.type}'")
+                raise KeyedValueError(other, f"given but controller.type = '{self.type}'")
         if self.lqr is not None and self.lqr.q is not None:
             want = 15 if self.lqr.integral else 12
             if len(self.lqr.q) != want:
-                raise KeyedValueError("controller.lqr.q", f"needs {want} weights (integral = {str(self.lqr.integral).lower()}), "
-                                                          f"got {len(self.lqr.q)}")
+                raise KeyedValueError("lqr.q", f"needs {want} weights (integral = {str(self.lqr.integral).lower()}), "
+                                               f"got {len(self.lqr.q)}")
         return self
 
 
-class ReferenceSpec(_Strict):
+class ReferenceSpec(StrictModel):
     """``[reference]``: what to fly. Keys by type:
 
     * ``setpoint``: ``position`` [m], ``yaw_deg``;
@@ -143,31 +135,31 @@ class ReferenceSpec(_Strict):
                 "figure8": {"center", "size", "speed", "ramp_time", "yaw_deg"}, "csv": {"file"}}[self.type]
         for key in need[self.type]:
             if getattr(self, key) is None:
-                raise KeyedValueError(f"reference.{key}", f"missing (required with type = '{self.type}')")
+                raise KeyedValueError(key, f"missing (required with type = '{self.type}')")
         for key in self.model_fields_set - used - {"type"}:
-            raise KeyedValueError(f"reference.{key}", f"not used with type = '{self.type}' "
-                                                         f"(keys: {', '.join(sorted(used))})")
+            raise KeyedValueError(key, f"not used with type = '{self.type}' "
+                                       f"(keys: {', '.join(sorted(used))})")
         if self.type == "steps":
             if len(self.times) != len(self.positions):
-                raise KeyedValueError("reference.times", f"has {len(self.times)} entries, reference.positions "
-                                                         f"{len(self.positions)}")
+                raise KeyedValueError("times", f"has {len(self.times)} entries, reference.positions "
+                                               f"{len(self.positions)}")
             if any(b <= a for a, b in zip(self.times, self.times[1:])):
-                raise KeyedValueError("reference.times", "must increase strictly")
+                raise KeyedValueError("times", "must increase strictly")
         if self.type == "waypoints":
             if len(self.positions) < 2:
-                raise KeyedValueError("reference.positions", "needs at least 2 waypoints")
+                raise KeyedValueError("positions", "needs at least 2 waypoints")
             if (self.speed is None) == (self.durations is None):
-                raise KeyedValueError("reference", "give exactly one of speed and durations with type = 'waypoints'")
+                raise KeyedValueError("", "give exactly one of speed and durations with type = 'waypoints'")
             if self.durations is not None and len(self.durations) != len(self.positions) - 1:
-                raise KeyedValueError("reference.durations", f"needs {len(self.positions) - 1} entries (one per segment), "
-                                                             f"got {len(self.durations)}")
+                raise KeyedValueError("durations", f"needs {len(self.positions) - 1} entries (one per segment), "
+                                                   f"got {len(self.durations)}")
         if self.yaws_deg is not None and self.positions is not None and len(self.yaws_deg) != len(self.positions):
-            raise KeyedValueError("reference.yaws_deg", f"has {len(self.yaws_deg)} entries, reference.positions "
-                                                        f"{len(self.positions)}")
+            raise KeyedValueError("yaws_deg", f"has {len(self.yaws_deg)} entries, reference.positions "
+                                              f"{len(self.positions)}")
         return self
 
 
-class LimitsSpec(_Strict):
+class LimitsSpec(StrictModel):
     """``[limits]``: pass/fail thresholds on the metrics (:mod:`quadsim.sim.metrics`); unset = not checked."""
 
     max_position_error: Pos | None = None  # m, max over the run of |p - p_ref|
@@ -181,7 +173,7 @@ class LimitsSpec(_Strict):
     min_altitude: float | None = None  # m above the NED origin (-z) at any time
 
 
-class ActuatorSpec(_Strict):
+class ActuatorSpec(StrictModel):
     """``[actuators]``: rotor speed limits, per-rotor plant efficiency, allocation scheme."""
 
     rotor_speed_min: NonNeg = 0.0  # rad/s
@@ -192,12 +184,12 @@ class ActuatorSpec(_Strict):
     @model_validator(mode="after")
     def _range(self) -> ActuatorSpec:
         if self.rotor_speed_max is not None and self.rotor_speed_max <= self.rotor_speed_min:
-            raise KeyedValueError("actuators.rotor_speed_max", f"({self.rotor_speed_max:g} rad/s) must be > "
-                                                                f"rotor_speed_min ({self.rotor_speed_min:g} rad/s)")
+            raise KeyedValueError("rotor_speed_max", f"({self.rotor_speed_max:g} rad/s) must be > "
+                                                      f"rotor_speed_min ({self.rotor_speed_min:g} rad/s)")
         return self
 
 
-class ClosedLoopSpec(_Strict):
+class ClosedLoopSpec(StrictModel):
     """The four closed-loop tables of a scenario."""
 
     controller: ControllerSpec

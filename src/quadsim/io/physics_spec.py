@@ -2,7 +2,8 @@
 ``[ground]``, ``[mass_change]``, ``[[faults]]``, ``[sensors]``.
 
 Every table is optional and absent means off, so the papers' models stay the default. Same
-strictness as :mod:`quadsim.io.scenario` (unknown keys are errors, no NaN/inf, strict types).
+strictness as the other tables (:class:`~quadsim.io.schema.StrictModel`: unknown keys are errors, no
+NaN/inf, strict types). Validators name keys relative to their table.
 Vectors are in the scenario's frame (``simulation.frame``): world vectors in its world axes,
 body vectors in its body axes; angles with ``_deg`` are degrees, everything else SI.
 """
@@ -11,15 +12,10 @@ from __future__ import annotations
 
 from typing import Annotated, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import Field, model_validator
 
 from quadsim.io.errors import KeyedValueError
-
-Vec3 = Annotated[list[float], Field(min_length=3, max_length=3)]
-NonNegVec3 = Annotated[list[Annotated[float, Field(ge=0)]], Field(min_length=3, max_length=3)]
-PosVec3 = Annotated[list[Annotated[float, Field(gt=0)]], Field(min_length=3, max_length=3)]
-Pos = Annotated[float, Field(gt=0)]
-NonNeg = Annotated[float, Field(ge=0)]
+from quadsim.io.schema import NonNeg, NonNegVec3, Pos, PosVec3, StrictModel, Vec3
 
 #: Throttle maps of ``[motors] throttle_map`` (model-spec section 10): throttle sigma in [0, 1].
 #: Crazyflie: PWM u = 65535 sigma; speed map omega = 0.04076521 u + 380.8359 rad/s; thrust map
@@ -28,11 +24,7 @@ NonNeg = Annotated[float, Field(ge=0)]
 THROTTLE_MAPS = ("linear", "f450", "crazyflie2-speed", "crazyflie2-thrust")
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
-
-
-class MotorSpec(_Strict):
+class MotorSpec(StrictModel):
     """``[motors]``: first-order motor dynamics, limits, throttle map, rotor inertia.
 
     Motor dynamics are on when a time constant is given (``time_constant`` for both directions,
@@ -53,20 +45,20 @@ class MotorSpec(_Strict):
     @model_validator(mode="after")
     def _check(self) -> MotorSpec:
         if self.time_constant is not None and (self.time_constant_up is not None or self.time_constant_down is not None):
-            raise KeyedValueError("motors.time_constant", "give either time_constant or time_constant_up and "
+            raise KeyedValueError("time_constant", "give either time_constant or time_constant_up and "
                                                           "time_constant_down, not both")
         if (self.time_constant_up is None) != (self.time_constant_down is None):
             missing = "time_constant_down" if self.time_constant_down is None else "time_constant_up"
-            raise KeyedValueError(f"motors.{missing}", "missing: give both spin-up and spin-down time constants")
+            raise KeyedValueError(missing, "missing: give both spin-up and spin-down time constants")
         if not self.dynamics:
             for key in ("slew_rate_max", "initial_speeds"):
                 if getattr(self, key) is not None:
-                    raise KeyedValueError(f"motors.{key}", "only used with motor dynamics (give motors.time_constant)")
+                    raise KeyedValueError(key, "only used with motor dynamics (give motors.time_constant)")
         if self.speed_max is not None and self.speed_max <= self.speed_min:
-            raise KeyedValueError("motors.speed_max", f"({self.speed_max:g} rad/s) must be > motors.speed_min "
+            raise KeyedValueError("speed_max", f"({self.speed_max:g} rad/s) must be > motors.speed_min "
                                                       f"({self.speed_min:g} rad/s)")
         if self.throttle_map == "linear" and self.speed_max is None:
-            raise KeyedValueError("motors.speed_max", "missing: required with throttle_map = 'linear'")
+            raise KeyedValueError("speed_max", "missing: required with throttle_map = 'linear'")
         return self
 
     @property
@@ -75,21 +67,21 @@ class MotorSpec(_Strict):
         return self.time_constant is not None or self.time_constant_up is not None
 
 
-class AeroSpec(_Strict):
+class AeroSpec(StrictModel):
     """``[aero]``: drag beyond P001's linear drag (``vehicle.linear_drag`` / ``angular_damping`` stay)."""
 
     quadratic_drag: NonNegVec3 | None = None  # N s^2/m^2, body axes: f_k = -c_k |v_a| v_a,k
     rotor_drag: NonNegVec3 | None = None  # kg/rad, body axes: f = -diag(K) (sum_i omega_i) v_a (Foerster 2015)
 
 
-class WindStepSpec(_Strict):
+class WindStepSpec(StrictModel):
     """``[[wind.steps]]``: the wind changes by ``velocity`` at ``time`` and stays."""
 
     time: NonNeg  # s
     velocity: Vec3  # m/s, world
 
 
-class WindGustSpec(_Strict):
+class WindGustSpec(StrictModel):
     """``[[wind.gusts]]``: 1-cosine gust, w = A/2 (1 - cos(2 pi (t - start)/duration)) (MIL-F-8785C 3.7.5)."""
 
     start: NonNeg  # s
@@ -97,7 +89,7 @@ class WindGustSpec(_Strict):
     amplitude: Vec3  # m/s, world, peak
 
 
-class TurbulenceSpec(_Strict):
+class TurbulenceSpec(StrictModel):
     """``[wind.turbulence]``: Dryden turbulence (MIL-F-8785C), sampled outside the loop from ``seed``.
 
     Give ``sigma`` and ``length_scale`` (u, v, w: u along the mean horizontal wind, or north if there
@@ -117,15 +109,15 @@ class TurbulenceSpec(_Strict):
         explicit = self.sigma is not None or self.length_scale is not None
         low = self.wind_speed_20ft is not None or self.altitude is not None
         if explicit == low:
-            raise KeyedValueError("wind.turbulence", "give sigma and length_scale, or wind_speed_20ft and altitude")
+            raise KeyedValueError("", "give sigma and length_scale, or wind_speed_20ft and altitude")
         for a, b in (("sigma", "length_scale"), ("length_scale", "sigma"), ("wind_speed_20ft", "altitude"),
                      ("altitude", "wind_speed_20ft")):
             if getattr(self, a) is not None and getattr(self, b) is None:
-                raise KeyedValueError(f"wind.turbulence.{b}", f"missing: required with {a}")
+                raise KeyedValueError(b, f"missing: required with {a}")
         return self
 
 
-class WindSpec(_Strict):
+class WindSpec(StrictModel):
     """``[wind]``: constant wind, steps, gusts and turbulence, added; drag acts on the air-relative velocity."""
 
     velocity: Vec3 = [0.0, 0.0, 0.0]  # m/s, world
@@ -134,7 +126,7 @@ class WindSpec(_Strict):
     turbulence: TurbulenceSpec | None = None
 
 
-class GroundSpec(_Strict):
+class GroundSpec(StrictModel):
     """``[ground]``: a ground plane with compliant contact (spring-damper normal force, friction)."""
 
     level: float = 0.0  # m, world z of the plane in the scenario's axes (NED: down, ENU: up)
@@ -149,11 +141,11 @@ class GroundSpec(_Strict):
     @model_validator(mode="after")
     def _check(self) -> GroundSpec:
         if self.ground_effect and self.rotor_radius is None:
-            raise KeyedValueError("ground.rotor_radius", "missing: required with ground_effect = true")
+            raise KeyedValueError("rotor_radius", "missing: required with ground_effect = true")
         return self
 
 
-class DropSpec(_Strict):
+class DropSpec(StrictModel):
     """``[[mass_change.drops]]``: release ``mass`` (and ``inertia``) at ``time``."""
 
     time: NonNeg  # s
@@ -161,7 +153,7 @@ class DropSpec(_Strict):
     inertia: NonNegVec3 = [0.0, 0.0, 0.0]  # kg m^2, principal moments released
 
 
-class MassChangeSpec(_Strict):
+class MassChangeSpec(StrictModel):
     """``[mass_change]``: mass and inertia as functions of time (P000; spec 5.2)."""
 
     model: Literal["default", "paper000"] = "default"
@@ -175,15 +167,15 @@ class MassChangeSpec(_Strict):
     @model_validator(mode="after")
     def _check(self) -> MassChangeSpec:
         if self.flow_stop is not None and self.flow_stop <= self.flow_start:
-            raise KeyedValueError("mass_change.flow_stop", f"({self.flow_stop:g} s) must be > flow_start "
+            raise KeyedValueError("flow_stop", f"({self.flow_stop:g} s) must be > flow_start "
                                                            f"({self.flow_start:g} s)")
         if self.model == "paper000" and self.ejection_velocity is not None:
-            raise KeyedValueError("mass_change.ejection_velocity", "not used with model = 'paper000' "
+            raise KeyedValueError("ejection_velocity", "not used with model = 'paper000' "
                                                                    "(P000 eqs. 7-8 have no ejection term)")
         return self
 
 
-class FaultSpec(_Strict):
+class FaultSpec(StrictModel):
     """``[[faults]]``: from ``time`` on, rotor ``rotor`` (1-based) gives ``efficiency`` of its thrust
     and torque (0: stopped)."""
 
@@ -192,7 +184,7 @@ class FaultSpec(_Strict):
     efficiency: Annotated[float, Field(ge=0, le=1)] = 0.0
 
 
-class ImuSpec(_Strict):
+class ImuSpec(StrictModel):
     """``[sensors.imu]``: accelerometer (specific force) and gyro (body rates), body FRD/FLU axes."""
 
     rate_hz: Pos = 500.0
@@ -206,7 +198,7 @@ class ImuSpec(_Strict):
     orientation_deg: Vec3 = [0.0, 0.0, 0.0]  # deg, ZYX angles of the sensor axes in the body axes
 
 
-class MocapSpec(_Strict):
+class MocapSpec(StrictModel):
     """``[sensors.mocap]``: noisy position and attitude (motion capture)."""
 
     rate_hz: Pos = 100.0
@@ -214,7 +206,7 @@ class MocapSpec(_Strict):
     attitude_noise_deg: NonNeg = 0.0  # deg, standard deviation per axis (small rotation)
 
 
-class SensorSpec(_Strict):
+class SensorSpec(StrictModel):
     """``[sensors]``: sensor models, sampled from the trajectory; seeded by the scenario ``seed``."""
 
     imu: ImuSpec | None = None
@@ -224,7 +216,7 @@ class SensorSpec(_Strict):
     @model_validator(mode="after")
     def _check(self) -> SensorSpec:
         if self.imu is None and self.mocap is None:
-            raise KeyedValueError("sensors", "give [sensors.imu] and/or [sensors.mocap]")
+            raise KeyedValueError("", "give [sensors.imu] and/or [sensors.mocap]")
         if self.feed_controller and self.mocap is None:
-            raise KeyedValueError("sensors.feed_controller", "needs [sensors.mocap]")
+            raise KeyedValueError("feed_controller", "needs [sensors.mocap]")
         return self

@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from quadsim.io.errors import ScenarioError, one_line
+from quadsim.sweep.spec import Sweep, load_run, run_overrides, run_values
 
 ID_COLUMNS = ("run_id", "seed")
 STATUS_COLUMNS = ("status", "reason")
@@ -52,7 +53,7 @@ class SweepTask:
     """
 
     task_id: int
-    sweep: Any = field(repr=False)
+    sweep: Sweep = field(repr=False)
     run_ids: tuple[int, ...]
     numba_threads: int = 1
 
@@ -66,20 +67,8 @@ class TaskResult:
     wall_s: float
 
 
-def load_run(sweep, overrides: Sequence[str]):
-    """The :class:`~quadsim.io.scenario.Scenario` of the sweep's base with ``overrides`` applied.
-
-    The same loader as ``quadsim fly BASE --set ...``: raises :class:`ScenarioError`.
-    """
-    from quadsim.io.scenario import load_scenario
-
-    return load_scenario(sweep.base_data, list(overrides))
-
-
-def prepare(sweep, run_id: int, points=None) -> Run | dict[str, Any]:
+def prepare(sweep: Sweep, run_id: int, points=None) -> Run | dict[str, Any]:
     """The :class:`Run` of ``run_id``, or its ``invalid`` row when its scenario does not validate."""
-    from quadsim.sweep.spec import run_overrides, run_values
-
     seed, values = run_values(sweep, run_id, points)
     try:
         scenario = load_run(sweep, run_overrides(sweep, values, seed))
@@ -90,7 +79,7 @@ def prepare(sweep, run_id: int, points=None) -> Run | dict[str, Any]:
     return Run(run_id=run_id, seed=seed, values=values, scenario=scenario)
 
 
-def run_one(sweep, run_id: int) -> dict[str, Any]:
+def run_one(sweep: Sweep, run_id: int) -> dict[str, Any]:
     """The row of one run of ``sweep`` (prepared and simulated alone)."""
     run = prepare(sweep, run_id)
     return run if isinstance(run, dict) else run_group([run])[0]

@@ -29,22 +29,23 @@ sensor noise) to that seed, unless the sweep sets or varies ``seed`` itself. Eve
 from __future__ import annotations
 
 import copy
-import difflib
 import hashlib
 import itertools
 import json
 import math
 import tomllib
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from importlib import resources
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import Field, ValidationError, model_validator
 
-from quadsim.io.scenario import key_path  # one key-path format for scenario and sweep errors
-from quadsim.io.errors import ScenarioError
+from quadsim.io.errors import KeyedValueError, ScenarioError, error_from_validation, suggest
+from quadsim.io.scenario import (Scenario, builtin_folder, builtin_names, load_scenario, read_scenario_data,
+                                 resolve_files)
+from quadsim.io.schema import StrictModel
 
 #: Distributions of ``[[vary]]``, with the parameters each one needs.
 DISTRIBUTION_PARAMS: dict[str, tuple[str, ...]] = {
@@ -68,17 +69,7 @@ class SweepError(ScenarioError):
     """Bad sweep input: ``str(error)`` is ``"<key>: <reason>"`` on one line."""
 
 
-class _Strict(BaseModel):
-    model_config = ConfigDict(extra="forbid", strict=True, allow_inf_nan=False, frozen=True)
-
-
-class _KeyError(ValueError):
-    def __init__(self, key: str, reason: str) -> None:
-        super().__init__(f"{key}: {reason}")
-        self.key, self.reason = key, reason
-
-
-class Linspace(_Strict):
+class Linspace(StrictModel):
     """``linspace = {start, stop, num}``: ``num`` evenly spaced values, both ends included."""
 
     start: float
@@ -86,7 +77,7 @@ class Linspace(_Strict):
     num: Annotated[int, Field(ge=1, le=1_000_000)]
 
 
-class GridSpec(_Strict):
+class GridSpec(StrictModel):
     """One ``[[grid]]`` axis: ``values`` or ``linspace``; axes sharing a ``group`` are zipped."""
 
     key: str
@@ -97,7 +88,7 @@ class GridSpec(_Strict):
     @model_validator(mode="after")
     def _one_kind(self) -> GridSpec:
         if (self.values is None) == (self.linspace is None):
-            raise _KeyError("values", "give exactly one of values = [...] or linspace = {start, stop, num}")
+            raise KeyedValueError("values", "give exactly one of values = [...] or linspace = {start, stop, num}")
         return self
 
     def points(self) -> list[Any]:
@@ -108,7 +99,7 @@ class GridSpec(_Strict):
         return [float(v) for v in np.linspace(ls.start, ls.stop, ls.num)]
 
 
-class VarySpec(_Strict):
+class VarySpec(StrictModel):
     """One ``[[vary]]`` random variable (see :data:`DISTRIBUTION_PARAMS`)."""
 
     key: str
@@ -128,18 +119,18 @@ class VarySpec(_Strict):
         for name in ("low", "high", "mean", "std", "values", "weights"):
             given = getattr(self, name) is not None
             if name in need and not given:
-                raise _KeyError(name, f"missing (required with distribution = '{d}': {', '.join(need)})")
+                raise KeyedValueError(name, f"missing (required with distribution = '{d}': {', '.join(need)})")
             if given and name not in allowed:
-                raise _KeyError(name, f"not used with distribution = '{d}' (it takes {', '.join(allowed)})")
+                raise KeyedValueError(name, f"not used with distribution = '{d}' (it takes {', '.join(allowed)})")
         if d in ("uniform", "truncnormal", "loguniform") and not self.low < self.high:
-            raise _KeyError("high", f"must be > low ({self.low:g}), got {self.high:g}")
+            raise KeyedValueError("high", f"must be > low ({self.low:g}), got {self.high:g}")
         if d == "loguniform" and self.low <= 0:
-            raise _KeyError("low", f"must be > 0 for a log-uniform distribution, got {self.low:g}")
+            raise KeyedValueError("low", f"must be > 0 for a log-uniform distribution, got {self.low:g}")
         if d == "choice" and self.weights is not None:
             if len(self.weights) != len(self.values):
-                raise _KeyError("weights", f"has {len(self.weights)} entries, values has {len(self.values)}")
+                raise KeyedValueError("weights", f"has {len(self.weights)} entries, values has {len(self.values)}")
             if not sum(self.weights) > 0:
-                raise _KeyError("weights", "must not all be zero")
+                raise KeyedValueError("weights", "must not all be zero")
         return self
 
     def draw(self, rng: np.random.Generator) -> Any:
@@ -165,7 +156,7 @@ class VarySpec(_Strict):
         return copy.deepcopy(self.values[int(rng.choice(len(self.values), p=p))])
 
 
-class SweepSpec(_Strict):
+class SweepSpec(StrictModel):
     """A validated sweep file (the keys of the module docstring)."""
 
     base: str
@@ -181,14 +172,14 @@ class SweepSpec(_Strict):
     @model_validator(mode="after")
     def _check(self) -> SweepSpec:
         if self.vary and self.n_runs is None:
-            raise _KeyError("n_runs", "missing (required with [[vary]]: the number of random draws)")
+            raise KeyedValueError("n_runs", "missing (required with [[vary]]: the number of random draws)")
         seen: dict[str, str] = {}
         entries = [(f"set.\"{k}\"", k) for k in self.set]
         entries += [(f"vary[{i}].key", v.key) for i, v in enumerate(self.vary)]
         entries += [(f"grid[{i}].key", g.key) for i, g in enumerate(self.grid)]
         for where, key in entries:
             if key in seen:
-                raise _KeyError(where, f"'{key}' is already varied or set at {seen[key]}")
+                raise KeyedValueError(where, f"'{key}' is already varied or set at {seen[key]}")
             seen[key] = where
         sizes: dict[str, tuple[int, int]] = {}
         for i, g in enumerate(self.grid):
@@ -197,7 +188,7 @@ class SweepSpec(_Strict):
             n = len(g.points())
             if g.group in sizes and sizes[g.group][1] != n:
                 j, m = sizes[g.group]
-                raise _KeyError(f"grid[{i}]", f"group '{g.group}' zips axes of equal length: grid[{j}] has "
+                raise KeyedValueError(f"grid[{i}]", f"group '{g.group}' zips axes of equal length: grid[{j}] has "
                                               f"{m} values, this one {n}")
             sizes.setdefault(g.group, (i, n))
         return self
@@ -401,29 +392,30 @@ def spec_from_data(data: dict[str, Any]) -> SweepSpec:
 
 
 def _read_base(base: str, folder: Path) -> tuple[str, dict[str, Any], str | None]:
-    """``(what quadsim fly takes, raw scenario data, folder of its relative files)`` of ``base``."""
-    from quadsim.io.scenario import builtin_names, read_scenario_data
+    """``(what quadsim fly takes, raw scenario data, folder of its relative files)`` of ``base``.
 
+    ``reference.file`` is made absolute (relative to the base's folder), so runs need no folder.
+    """
     path = Path(base) if Path(base).is_absolute() else folder / base
     try:
         if path.is_file():
-            return str(path.resolve()), _absolute_files(read_scenario_data(path), path.resolve().parent), \
+            return str(path.resolve()), resolve_files(read_scenario_data(path), path.resolve().parent), \
                 str(path.resolve().parent)
         if base in builtin_names():
-            folder_b = Path(str(resources.files("quadsim.io").joinpath("scenarios")))
-            return base, _absolute_files(read_scenario_data(base), folder_b), str(folder_b)
+            folder_b = builtin_folder()
+            return base, resolve_files(read_scenario_data(base), folder_b), str(folder_b)
     except ScenarioError as exc:
         raise SweepError("base", str(exc)) from None
     raise SweepError("base", f"'{base}': no such file (relative to {folder}) or built-in scenario"
-                             f"{_suggest(base, builtin_names())}")
+                             f"{suggest(base, builtin_names(), fold_case=False)}")
 
 
-def _absolute_files(data: dict[str, Any], folder: Path) -> dict[str, Any]:
-    """``reference.file`` made absolute (relative to the base's folder), so runs need no folder."""
-    ref = data.get("reference")
-    if isinstance(ref, dict) and isinstance(ref.get("file"), str) and not Path(ref["file"]).is_absolute():
-        ref["file"] = str(folder / ref["file"])
-    return data
+def load_run(sweep: Sweep, overrides: Sequence[str]) -> Scenario:
+    """The :class:`~quadsim.io.scenario.Scenario` of the sweep's base with ``overrides`` applied.
+
+    The same loader as ``quadsim fly BASE --set ...``: raises :class:`ScenarioError`.
+    """
+    return load_scenario(sweep.base_data, list(overrides))
 
 
 def check_keys(sweep: Sweep) -> None:
@@ -432,8 +424,6 @@ def check_keys(sweep: Sweep) -> None:
     A value that makes a run invalid is not an error here (that run becomes an ``invalid`` row);
     a key that does not exist, or an index out of range, is.
     """
-    from quadsim.sweep.montecarlo import load_run
-
     try:
         load_run(sweep, sweep.fixed_overrides)
     except ScenarioError as exc:
@@ -462,50 +452,22 @@ _STRUCTURAL = ("out of range", "cannot be indexed", "has no key", "has no entry"
 
 
 # ----------------------------------------------------------------------------------------------
-# Errors
+# Errors: the scenario's machinery (quadsim.io.errors), with the sweep's wording of value errors
 
 
 def _to_error(exc: ValidationError) -> SweepError:
-    errors = exc.errors(include_url=False)
-    err = next((e for e in errors if e["type"] == "extra_forbidden"), errors[0])
-    loc = list(err["loc"])
-    if err["type"] == "value_error" and isinstance(err.get("ctx", {}).get("error"), _KeyError):
-        inner: _KeyError = err["ctx"]["error"]
-        return SweepError(f"{_path(loc)}.{inner.key}" if loc else inner.key, inner.reason)
-    kind, given = err["type"], err.get("input")
-    if kind == "extra_forbidden":
-        valid = _fields_at(loc[:-1])
-        hint = _suggest(str(loc[-1]), valid) or (f" (valid keys here: {', '.join(valid)})" if valid else "")
-        return SweepError(_path(loc), f"unknown key{hint}")
-    if kind == "missing":
-        return SweepError(_path(loc), "missing (required)")
-    if kind == "literal_error":
+    return error_from_validation(exc, SweepSpec, _reason, error=SweepError, empty="sweep", fold_case=False)
+
+
+def _reason(err: dict[str, Any], loc: list[Any]) -> str:
+    """A sweep's value errors: the choices of ``distribution``, else pydantic's words and the value given."""
+    given = err.get("input")
+    if err["type"] == "literal_error":
         options = list(DISTRIBUTION_PARAMS) if loc[-1] == "distribution" else []
-        hint = _suggest(given, options) if isinstance(given, str) else ""
-        return SweepError(_path(loc), f"expected one of {', '.join(options) or err['msg']}, got {given!r}{hint}")
+        hint = suggest(given, options, fold_case=False) if isinstance(given, str) else ""
+        return f"expected one of {', '.join(options) or err['msg']}, got {given!r}{hint}"
     msg = err["msg"]
-    return SweepError(_path(loc), f"{msg[0].lower()}{msg[1:]}, got {_show(given)}")
-
-
-def _path(loc: list[Any]) -> str:
-    return key_path(loc, empty="sweep")
-
-
-def _fields_at(loc: list[Any]) -> list[str]:
-    model: Any = SweepSpec
-    for part in loc:
-        if isinstance(part, int):
-            continue
-        nxt = {"vary": VarySpec, "grid": GridSpec, "linspace": Linspace}.get(part)
-        if nxt is None:
-            return []
-        model = nxt
-    return list(model.model_fields)
-
-
-def _suggest(word: str, options: list[str] | tuple[str, ...]) -> str:
-    close = difflib.get_close_matches(word, list(options), n=1, cutoff=0.6)
-    return f" (did you mean '{close[0]}'?)" if close else ""
+    return f"{msg[0].lower()}{msg[1:]}, got {_show(given)}"
 
 
 def _show(value: Any) -> str:
