@@ -1,7 +1,8 @@
 """Scenario tables of a closed-loop flight: ``[controller]``, ``[reference]``, ``[limits]``, ``[actuators]``.
 
 Same strictness as the other tables (:class:`~quadsim.io.schema.StrictModel`: unknown keys are
-errors, no NaN/inf, strict types); validators name keys relative to their table. Positions, velocities and yaw angles are in the scenario's frame (``simulation.frame``,
+errors, no NaN/inf, strict types); validators name keys relative to their table. Positions,
+velocities and yaw angles are in the scenario's frame (``simulation.frame``,
 NED by default) and converted at build time (:mod:`quadsim.sim.fly_closed`). Angles with a
 ``_deg`` suffix are in degrees, all other values SI.
 

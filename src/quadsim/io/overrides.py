@@ -11,7 +11,7 @@ import tomllib
 from collections.abc import Callable
 from typing import Any
 
-from quadsim.io.errors import ScenarioError
+from quadsim.io.errors import ScenarioError, key_path
 
 _PART = re.compile(r"([A-Za-z0-9_-]+)((?:\[\d+\])*)")  # a TOML bare key, then [i] indices
 
@@ -41,13 +41,6 @@ def parse_key(path: str) -> list[str | int]:
     return parts
 
 
-def _path_text(parts: list[str | int]) -> str:
-    out = ""
-    for part in parts:
-        out += f"[{part}]" if isinstance(part, int) else (f".{part}" if out else part)
-    return out
-
-
 def _kind(value: Any) -> str:
     if isinstance(value, bool):
         return "a boolean"
@@ -72,23 +65,18 @@ def set_key(data: dict[str, Any], path: str, value: Any, defaults: dict[str, Any
     node: Any = out
     dflt: Any = defaults
     for depth, (here, nxt) in enumerate(zip(parts, parts[1:])):
-        where = _path_text(parts[:depth])
+        where = key_path(parts[:depth], empty="")
         if isinstance(here, int):
-            if not isinstance(node, list):
-                raise ScenarioError(path, f"{where} is {_kind(node)}, not a list: it cannot be indexed")
-            if here >= len(node):
-                raise ScenarioError(path, f"index {here} is out of range ({where} has {len(node)} "
-                                          f"entr{'y' if len(node) == 1 else 'ies'})")
+            _check_index(node, here, path, where)
             node = node[here]
             dflt = dflt[here] if isinstance(dflt, list) and here < len(dflt) else None
             continue
-        if not isinstance(node, dict):
-            raise ScenarioError(path, f"{where} is {_kind(node)}, not a table: it has no key '{here}'")
+        _check_table(node, here, path, where)
         sub = dflt.get(here) if isinstance(dflt, dict) else None
         if here not in node:
             if isinstance(nxt, int):
                 if not isinstance(sub, list):
-                    raise ScenarioError(path, f"{_path_text(parts[:depth + 1])} is not set, so it has no "
+                    raise ScenarioError(path, f"{key_path(parts[:depth + 1], empty='')} is not set, so it has no "
                                               f"entry [{nxt}]")
                 node[here] = copy.deepcopy(sub)
             elif isinstance(sub, dict):
@@ -98,19 +86,28 @@ def set_key(data: dict[str, Any], path: str, value: Any, defaults: dict[str, Any
         node = node[here]
         dflt = sub
     last = parts[-1]
-    where = _path_text(parts[:-1])
+    where = key_path(parts[:-1], empty="")
     if isinstance(last, int):
-        if not isinstance(node, list):
-            raise ScenarioError(path, f"{where} is {_kind(node)}, not a list: it cannot be indexed")
-        if last >= len(node):
-            raise ScenarioError(path, f"index {last} is out of range ({where} has {len(node)} "
-                                      f"entr{'y' if len(node) == 1 else 'ies'})")
-        node[last] = value
+        _check_index(node, last, path, where)
     else:
-        if not isinstance(node, dict):
-            raise ScenarioError(path, f"{where} is {_kind(node)}, not a table: it has no key '{last}'")
-        node[last] = value
+        _check_table(node, last, path, where)
+    node[last] = value
     return out
+
+
+def _check_index(node: Any, i: int, path: str, where: str) -> None:
+    """``node`` (at ``where`` of the override ``path``) must be a list with an entry ``i``."""
+    if not isinstance(node, list):
+        raise ScenarioError(path, f"{where} is {_kind(node)}, not a list: it cannot be indexed")
+    if i >= len(node):
+        raise ScenarioError(path, f"index {i} is out of range ({where} has {len(node)} "
+                                  f"entr{'y' if len(node) == 1 else 'ies'})")
+
+
+def _check_table(node: Any, key: str, path: str, where: str) -> None:
+    """``node`` (at ``where`` of the override ``path``) must be a table, to hold ``key``."""
+    if not isinstance(node, dict):
+        raise ScenarioError(path, f"{where} is {_kind(node)}, not a table: it has no key '{key}'")
 
 
 def apply_overrides(data: dict[str, Any], overrides: list[str] | tuple[str, ...],

@@ -46,7 +46,7 @@ class MotorSpec(StrictModel):
     def _check(self) -> MotorSpec:
         if self.time_constant is not None and (self.time_constant_up is not None or self.time_constant_down is not None):
             raise KeyedValueError("time_constant", "give either time_constant or time_constant_up and "
-                                                          "time_constant_down, not both")
+                                                   "time_constant_down, not both")
         if (self.time_constant_up is None) != (self.time_constant_down is None):
             missing = "time_constant_down" if self.time_constant_down is None else "time_constant_up"
             raise KeyedValueError(missing, "missing: give both spin-up and spin-down time constants")
@@ -56,7 +56,7 @@ class MotorSpec(StrictModel):
                     raise KeyedValueError(key, "only used with motor dynamics (give motors.time_constant)")
         if self.speed_max is not None and self.speed_max <= self.speed_min:
             raise KeyedValueError("speed_max", f"({self.speed_max:g} rad/s) must be > motors.speed_min "
-                                                      f"({self.speed_min:g} rad/s)")
+                                               f"({self.speed_min:g} rad/s)")
         if self.throttle_map == "linear" and self.speed_max is None:
             raise KeyedValueError("speed_max", "missing: required with throttle_map = 'linear'")
         return self
@@ -168,10 +168,10 @@ class MassChangeSpec(StrictModel):
     def _check(self) -> MassChangeSpec:
         if self.flow_stop is not None and self.flow_stop <= self.flow_start:
             raise KeyedValueError("flow_stop", f"({self.flow_stop:g} s) must be > flow_start "
-                                                           f"({self.flow_start:g} s)")
+                                               f"({self.flow_start:g} s)")
         if self.model == "paper000" and self.ejection_velocity is not None:
             raise KeyedValueError("ejection_velocity", "not used with model = 'paper000' "
-                                                                   "(P000 eqs. 7-8 have no ejection term)")
+                                                       "(P000 eqs. 7-8 have no ejection term)")
         return self
 
 
