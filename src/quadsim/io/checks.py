@@ -9,7 +9,7 @@ optional physics (:mod:`quadsim.io.physics_check`) and the time grid. Each probl
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING
+from typing import Any
 
 import numpy as np
 
@@ -18,15 +18,15 @@ from quadsim.io.errors import KeyedValueError, ScenarioError, num
 from quadsim.io.physics_check import check_physics
 from quadsim.io.schema import InputSpec
 
-if TYPE_CHECKING:
-    from quadsim.io.scenario import Scenario
-
 #: Most steps of one run (simulation.duration / simulation.dt).
 MAX_STEPS = 5e7
 
 
-def check_scenario(s: Scenario) -> None:
-    """Cross-field checks that types alone cannot express (the first problem is raised)."""
+def check_scenario(s: Any) -> None:
+    """Cross-field checks of a :class:`~quadsim.io.scenario.Scenario` (the first problem is raised).
+
+    ``s`` is typed loosely so that this module stays below the one that defines the type.
+    """
     v = s.vehicle
     _check_inertia(v.inertia)
     if v.rotors is None and v.layout is None:
@@ -90,7 +90,7 @@ def _check_inertia(inertia: list) -> None:
                               f"({c:.4g} > {a:.4g} + {b:.4g}): no rigid body has them")
 
 
-def _check_authority(s: Scenario) -> None:
+def _check_authority(s: Any) -> None:
     from quadsim.io.build import build_rotors  # local: it loads the model package
 
     v = s.vehicle
@@ -121,7 +121,7 @@ def _check_authority(s: Scenario) -> None:
     raise KeyedValueError(key, f"no thrust authority: {why} (mixer rank {rank} < 4)")
 
 
-def _check_mode(s: Scenario, n: int) -> None:
+def _check_mode(s: Any, n: int) -> None:
     """Open loop ([input]) or closed loop ([controller] and [reference]), exactly one of them."""
     closed = [k for k in ("controller", "reference") if getattr(s, k) is not None]
     if s.input is not None and closed:

@@ -133,8 +133,8 @@ def field_name(loc: list[Any]) -> str:
 
 def is_union_tag(part: Any) -> bool:
     """True for a location part that pydantic adds for a union branch or a validator (not a key)."""
-    return isinstance(part, str) and (part in (ROW_TAG, TABLE_TAG) or part.startswith(("list[", "function-", "literal["))
-                                      or part in ("float", "int", "str", "bool"))
+    return isinstance(part, str) and (part in (ROW_TAG, TABLE_TAG, "float", "int", "str", "bool")
+                                      or part.startswith(("list[", "function-", "literal[")))
 
 
 def fields_at(root: type[BaseModel], loc: list[Any]) -> list[str]:

@@ -188,8 +188,8 @@ class SweepSpec(StrictModel):
             n = len(g.points())
             if g.group in sizes and sizes[g.group][1] != n:
                 j, m = sizes[g.group]
-                raise KeyedValueError(f"grid[{i}]", f"group '{g.group}' zips axes of equal length: grid[{j}] has "
-                                              f"{m} values, this one {n}")
+                raise KeyedValueError(f"grid[{i}]", f"group '{g.group}' zips axes of equal length: grid[{j}] "
+                                                    f"has {m} values, this one {n}")
             sizes.setdefault(g.group, (i, n))
         return self
 
@@ -388,7 +388,8 @@ def spec_from_data(data: dict[str, Any]) -> SweepSpec:
     try:
         return SweepSpec.model_validate(data)
     except ValidationError as exc:
-        raise _to_error(exc) from None
+        raise error_from_validation(exc, SweepSpec, _reason, error=SweepError, empty="sweep",
+                                    fold_case=False) from None
 
 
 def _read_base(base: str, folder: Path) -> tuple[str, dict[str, Any], str | None]:
@@ -453,10 +454,6 @@ _STRUCTURAL = ("out of range", "cannot be indexed", "has no key", "has no entry"
 
 # ----------------------------------------------------------------------------------------------
 # Errors: the scenario's machinery (quadsim.io.errors), with the sweep's wording of value errors
-
-
-def _to_error(exc: ValidationError) -> SweepError:
-    return error_from_validation(exc, SweepSpec, _reason, error=SweepError, empty="sweep", fold_case=False)
 
 
 def _reason(err: dict[str, Any], loc: list[Any]) -> str:
