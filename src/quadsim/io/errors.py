@@ -103,7 +103,7 @@ def error_from_validation(exc: ValidationError, root: type[BaseModel], reason: R
         return error(key_path(loc, empty), f"unknown key{hint}")
     loc = [p for p in loc if not is_union_tag(p)]
     if kind == "missing":
-        table = field_name(loc[:-1]) if isinstance(loc[-1], str) else None
+        table = field_name(loc[:-1]) if loc and isinstance(loc[-1], str) else None
         hint = (missing_hints or {}).get(table) if table else None
         return error(key_path(loc, empty), f"missing (required; {hint})" if hint else "missing (required)")
     return error(key_path(loc, empty), reason(err, loc))
