@@ -10,7 +10,7 @@ import pytest
 import quadsim
 from quadsim.model.rotor import (Layout, effectiveness_matrix, layout_positions, layout_spins, mixer_matrix,
                                  standard_layout, tilted_axis)
-from tests.physics.conftest import G, scenario
+from tests.model.effects.conftest import G, scenario
 
 HOVER_DRIFT = 1e-9  # m over 5 s: round-off of the (pseudo-)inverse allocation
 NOISE_STD = 0.05  # relative: sample std of 1000 Gaussian draws (about 2.2 % std) with margin

@@ -7,7 +7,7 @@ import pytest
 
 import quadsim
 from quadsim.model.inputs import CF_PWM_MAX, CF_THRUST_MAP, F450_SPEED_MAP
-from tests.physics.conftest import G, scenario
+from tests.model.effects.conftest import G, scenario
 
 RK4_STEP_RESPONSE = 2e-6  # rad/s on 557 rad/s: RK4 global error ~ (h/tau)^4/120 t/tau at h/tau = 0.025
 STEP_EDGE = 2e-3  # relative: a step given as a 1 us ramp, sampled at the RK4 stage times

@@ -10,7 +10,7 @@ import pytest
 
 import quadsim
 from quadsim.model.effects import ground_effect_factor
-from tests.physics.conftest import G, scenario
+from tests.model.effects.conftest import G, scenario
 
 DEFLECTION = 1e-9  # m: the settled spring deflection vs m g / k
 CONTACT_SPEED = 1e-6  # relative: impact extrapolated from the last airborne 1 ms row of a free fall

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import quadsim
-from tests.physics.conftest import G
+from tests.model.effects.conftest import G
 
 EULER_VS_QUAT = 1e-9  # m: the same flight in both attitude forms, 9 s at 1 ms (RK4 round-off and truncation)
 ADAPTIVE = 1e-6  # relative: DOP853 at rtol 1e-10 vs the analytic drift

@@ -10,7 +10,7 @@ import pytest
 import quadsim
 from quadsim.model.effects import Effects, wind_at, EP_WIND
 from quadsim.model.turbulence import dryden_component, dryden_psd, dryden_series, low_altitude_parameters
-from tests.physics.conftest import G, scenario
+from tests.model.effects.conftest import G, scenario
 
 TERMINAL = 1e-6  # relative: after 12 time constants the approach term is below 1e-6
 DECAY = 1e-9  # relative: RK4 at dt/tau = 5e-4
