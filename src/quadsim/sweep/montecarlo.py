@@ -2,7 +2,7 @@
 
 Every run goes through :func:`run_group`: the batchable open-loop runs of a group (same horizon,
 step, fixed-step integrator, attitude form, frame, rotor count; a constant rotor command) go
-through :func:`quadsim.sim.batch.simulate_batch` in one call, every other run (closed loop,
+through :func:`quadsim.run.simulate_batch` in one call, every other run (closed loop,
 adaptive integrators, command tables) through the single-run path :func:`quadsim.simulate`,
 the code of ``quadsim fly``. A run never raises:
 an invalid scenario is an ``invalid`` row, an exception an ``error`` row, a run that stops early
@@ -106,7 +106,7 @@ def run_task(task: SweepTask) -> TaskResult:
 def run_group(runs: Sequence[Run], exact: bool = False) -> list[dict[str, Any]]:
     """Simulate a group of prepared runs; one row per run, in the order given.
 
-    Batchable open-loop runs share one :func:`~quadsim.sim.batch.simulate_batch` call per batch
+    Batchable open-loop runs share one :func:`~quadsim.run.simulate_batch` call per batch
     key (:func:`batch_key`); with ``exact`` every run takes the single-run path instead (the
     code of ``quadsim fly``: rows reproduce bit for bit; the batch agrees with it to about 1e-13).
     Closed-loop runs take :func:`quadsim.simulate` one by one (a batched closed loop plugs in
@@ -146,7 +146,7 @@ def batch_key(run: Run) -> tuple | None:
 def _run_batch(runs: list[Run]) -> dict[int, dict[str, Any]]:
     from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
     from quadsim.model.dynamics import EULER_COS_PITCH_MIN
-    from quadsim.sim.batch import simulate_batch
+    from quadsim.run import simulate_batch
 
     with np.errstate(all="ignore"):
         batch = simulate_batch([r.scenario for r in runs])

@@ -1,1 +1,1 @@
-"""Layer 7: figures, the HTML report, 3D replays and the controller comparison (flown through ``quadsim.run``)."""
+"""Layer 10 (above run, below sweep): figures, the HTML report, 3D replays and the controller comparison (flown through ``quadsim.run``)."""
