@@ -200,17 +200,26 @@ def _fly_process(repeats: int, figures: bool) -> Row:
                f"whole `quadsim fly` process, 10 s flight, {what}")
 
 
-def compile_time() -> Row:
-    """First-run cost: a `quadsim fly` with an empty compilation cache (NUMBA_CACHE_DIR)."""
+#: First-run goals (issue 11): whole `quadsim fly` process on an empty compilation cache, figures included [s].
+FIRST_RUN_GOALS = {"medke-6": 5.0, "figure8-geometric": 10.0}
+
+
+def compile_time(name: str = "medke-6") -> Row:
+    """First-run cost: a whole `quadsim fly NAME` (figures included) with an empty compilation cache."""
+    import quadsim
+
+    scenario = quadsim.load_scenario(name)
+    steps = int(round(scenario.simulation.duration / scenario.simulation.dt))
     with tempfile.TemporaryDirectory() as tmp:
         env = {**os.environ, "NUMBA_CACHE_DIR": str(Path(tmp) / "cache")}
-        cmd = [sys.executable, "-m", "quadsim.cli", "fly", "p000-hover", "-o", str(Path(tmp) / "out"), "-q",
-               "--no-figures"]
+        cmd = [sys.executable, "-m", "quadsim.cli", "fly", name, "-o", str(Path(tmp) / "out"), "-q"]
         t0 = time.perf_counter()
         subprocess.run(cmd, check=True, capture_output=True, env=env)
         s = time.perf_counter() - t0
-    return Row("fly_first_run", 1, 10_000, s, 10_000 / s, float("nan"),
-               "whole process with an empty compilation cache (compiles and caches every kernel it needs)")
+    goal = FIRST_RUN_GOALS.get(name)
+    verdict = "" if goal is None else f"; goal < {goal:g} s: {'met' if s < goal else 'not met'}"
+    return Row(f"fly_first_run {name}", 1, steps, s, steps / s, float("nan"),
+               f"whole process with an empty compilation cache, figures included{verdict}")
 
 
 def _c_reference(n_batch: int, steps_single: int, steps_batch: int) -> dict[str, Row]:
@@ -262,7 +271,7 @@ def run(quick: bool = False, progress=None) -> list[Row]:
         progress("fly_process")
     rows.append(_fly_process(repeats, figures=True))
     rows.append(_fly_process(repeats, figures=False))
-    rows.append(compile_time())
+    rows.extend(compile_time(name) for name in FIRST_RUN_GOALS)
     if progress:
         progress("C reference")
     c_rows = _c_reference(big, 200_000 if quick else 2_000_000, 20 if quick else 100)
