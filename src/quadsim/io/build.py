@@ -174,6 +174,9 @@ def build_effects(scenario, params: VehicleParams) -> Effects:
             EP[fxm.EP_QDRAG] = a.quadratic_drag  # diagonal: unchanged by FLU <-> FRD
         if a.rotor_drag is not None:
             EP[fxm.EP_RDRAG] = a.rotor_drag
+        for key, slot in (("induced_drag", fxm.EP_IDRAG), ("flapping_moment", fxm.EP_FLAP),
+                          ("flapping_lateral", fxm.EP_FLAP_LAT)):  # per-rotor scalars: frame-free
+            EP[slot] = getattr(a, key) or 0.0
     WIND_EV, TURB = off.WIND_EV, off.TURB
     w = scenario.wind
     if w is not None:

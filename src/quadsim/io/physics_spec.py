@@ -80,6 +80,10 @@ class AeroSpec(_Strict):
 
     quadratic_drag: NonNegVec3 | None = None  # N s^2/m^2, body axes: f_k = -c_k |v_a| v_a,k
     rotor_drag: NonNegVec3 | None = None  # kg/rad, body axes: f = -diag(K) (sum_i omega_i) v_a (Foerster 2015)
+    # rotor aerodynamics in translational flight, per rotor (quadsim.model.rotor_aero, docs/physics.md 3a):
+    induced_drag: NonNeg | None = None  # kg/rad, force at each hub: F_i = -c_D omega_i v_h,i
+    flapping_moment: NonNeg | None = None  # N m/((m/s)(rad/s)): tau_i = c_beta omega_i (v_h,i x n_i)
+    flapping_lateral: float | None = None  # N m/((m/s)(rad/s)): tau_i = c_lat s_i omega_i v_h,i
 
 
 class WindStepSpec(_Strict):

@@ -196,7 +196,8 @@ def _active(key: str, table: Any) -> bool:
     if key == "motors":
         return table.dynamics or table.rotor_inertia is not None
     if key == "aero":
-        return any(v is not None and any(x != 0 for x in v) for v in (table.quadratic_drag, table.rotor_drag))
+        return (any(v is not None and any(x != 0 for x in v) for v in (table.quadratic_drag, table.rotor_drag))
+                or any(bool(getattr(table, k)) for k in ("induced_drag", "flapping_moment", "flapping_lateral")))
     if key == "wind":
         tb = table.turbulence
         turb = tb is not None and (tb.sigma is None or any(x != 0 for x in tb.sigma))
@@ -512,7 +513,7 @@ _UNITS = {
     "input.rotor_speeds": "rad/s", "input.rotor_thrusts": "N", "input.times": "s",
     "motors.time_constant": "s", "motors.time_constant_up": "s", "motors.time_constant_down": "s",
     "motors.speed_min": "rad/s", "motors.speed_max": "rad/s", "motors.slew_rate_max": "rad/s^2",
-    "motors.rotor_inertia": "kg m^2", "aero.quadratic_drag": "N s^2/m^2", "aero.rotor_drag": "kg/rad",
+    "motors.rotor_inertia": "kg m^2", "aero.quadratic_drag": "N s^2/m^2", "aero.rotor_drag": "kg/rad", "aero.induced_drag": "kg/rad",
     "wind.velocity": "m/s", "ground.natural_frequency": "rad/s", "ground.friction_speed": "m/s",
     "ground.crash_speed": "m/s", "ground.rotor_radius": "m", "mass_change.flow_rate": "kg/s",
     "mass_change.drops.mass": "kg", "faults.time": "s", "sensors.imu.rate_hz": "Hz", "sensors.mocap.rate_hz": "Hz",

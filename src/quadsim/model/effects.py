@@ -51,7 +51,11 @@ EP_FLOW_T0 = 27  # s, flow start
 EP_FLOW_T1 = 28  # s, flow stop
 EP_JFLOW = slice(29, 32)  # kg m^2/s, decrease rate of the principal moments during the flow
 EP_UREL = slice(32, 35)  # m/s, ejection velocity of the flow relative to the body (body axes)
-EP_SIZE = 35
+# rotor aerodynamics in translational flight (quadsim.model.rotor_aero), per rotor:
+EP_IDRAG = 35  # kg/rad, induced drag at the hub, F_i = -c_D w_i v_h,i
+EP_FLAP = 36  # N m/((m/s)(rad/s)), longitudinal flapping moment c_beta w_i (v_h,i x n_i)
+EP_FLAP_LAT = 37  # N m/((m/s)(rad/s)), lateral flapping moment c_beta,lat s_i w_i v_h,i
+EP_SIZE = 38
 
 #: Ground effect is evaluated no closer than this many rotor radii above the ground (the
 #: Cheeseman-Bennett factor 1/(1-(R/4h)^2) reaches 4/3 there and is singular at h = R/4).
