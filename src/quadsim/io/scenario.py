@@ -374,13 +374,54 @@ def _check_row(key: str, row: list[float], n: int) -> None:
 PRESETS = ("crazyflie2", "f450", "os4", "hexacopter", "octocopter")
 
 
+#: Tables a preset file may carry besides its ``[vehicle]`` keys (``quadsim identify`` writes them);
+#: a scenario inherits them where it does not set them itself.
+PRESET_TABLES = ("motors", "aero")
+
+
+def _preset_file(name: str) -> dict[str, Any]:
+    """Raw data of a built-in preset or of a preset file (a path ending in ``.toml``)."""
+    if name in PRESETS:
+        return tomllib.loads(resources.files("quadsim.io").joinpath("presets", f"{name}.toml").read_text())
+    if not name.endswith(".toml"):
+        raise ScenarioError("vehicle.preset", f"unknown preset '{name}'{_suggest(name, PRESETS)} (valid: "
+                                              f"{', '.join(PRESETS)}, or a preset file NAME.toml)")
+    try:
+        return tomllib.loads(Path(name).read_text())
+    except OSError as exc:
+        raise ScenarioError("vehicle.preset", f"cannot read preset file '{name}': {exc.strerror or exc}") from None
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise ScenarioError("vehicle.preset", f"preset file '{name}' is not valid TOML: {_one_line(str(exc))}") from None
+
+
 def preset_dict(name: str) -> dict[str, Any]:
-    """The ``[vehicle]`` keys of a preset (from ``quadsim/io/presets/NAME.toml``)."""
-    if name not in PRESETS:
-        raise ScenarioError("vehicle.preset",
-                            f"unknown preset '{name}'{_suggest(name, PRESETS)} (valid: {', '.join(PRESETS)})")
-    text = resources.files("quadsim.io").joinpath("presets", f"{name}.toml").read_text()
-    return tomllib.loads(text)
+    """The ``[vehicle]`` keys of a preset (``quadsim/io/presets/NAME.toml`` or a preset file), NED/FRD.
+
+    A preset file's ``frame`` names the body axes of its vectors; FLU vectors (``com_offset``,
+    rotor positions and axes) are converted to FRD here.
+    """
+    data = {k: v for k, v in _preset_file(name).items() if k not in PRESET_TABLES}
+    frame = data.pop("frame", "NED")
+    if frame not in ("NED", "ENU"):
+        raise ScenarioError("vehicle.preset", f"preset file '{name}': frame must be 'NED' or 'ENU', got {_given(frame)}")
+    return _flip_body_vectors(data) if frame == "ENU" else data
+
+
+def _flip_body_vectors(vehicle: dict[str, Any]) -> dict[str, Any]:
+    """``[vehicle]`` keys with their body vectors mapped FLU <-> FRD (spec 1.6, an involution)."""
+    flip = lambda v: [v[0], -v[1], -v[2]] if isinstance(v, list) and len(v) == 3 else v  # noqa: E731
+    out = dict(vehicle)
+    if "com_offset" in out:
+        out["com_offset"] = flip(out["com_offset"])
+    if isinstance(out.get("rotors"), list):
+        out["rotors"] = [{**r, **{k: flip(r[k]) for k in ("position", "axis") if k in r}} if isinstance(r, dict) else r
+                         for r in out["rotors"]]
+    return out
+
+
+def preset_tables(name: str) -> dict[str, Any]:
+    """The ``[motors]`` / ``[aero]`` tables of a preset file (empty for the built-in presets)."""
+    return {k: v for k, v in _preset_file(name).items() if k in PRESET_TABLES and isinstance(v, dict)}
 
 
 def builtin_names() -> list[str]:
@@ -462,6 +503,10 @@ def _resolve_files(data: dict[str, Any], folder: Path) -> None:
     ref = data.get("reference")
     if isinstance(ref, dict) and isinstance(ref.get("file"), str) and not Path(ref["file"]).is_absolute():
         ref["file"] = str(folder / ref["file"])
+    veh = data.get("vehicle")  # a preset file next to the scenario
+    if isinstance(veh, dict) and isinstance(veh.get("preset"), str) and veh["preset"].endswith(".toml") \
+            and not Path(veh["preset"]).is_absolute() and (folder / veh["preset"]).exists():
+        veh["preset"] = str(folder / veh["preset"])
 
 
 def scenario_from_data(data: dict[str, Any]) -> Scenario:
@@ -480,7 +525,7 @@ def _preset_defaults(data: dict[str, Any]) -> dict[str, Any] | None:
     """``{"vehicle": <preset keys>}`` for the data's vehicle preset (for indexed overrides), else None."""
     vehicle = data.get("vehicle") if isinstance(data, dict) else None
     name = vehicle.get("preset") if isinstance(vehicle, dict) else None
-    if not isinstance(name, str) or name not in PRESETS:
+    if not isinstance(name, str) or (name not in PRESETS and not name.endswith(".toml")):
         return None
     return {"vehicle": preset_dict(name)}
 
@@ -496,8 +541,15 @@ def _expand_preset(data: dict[str, Any]) -> dict[str, Any]:
     if "rotors" in vehicle:
         base.pop("layout", None)
         base.pop("arm_length", None)
+    sim = data.get("simulation")
+    if isinstance(sim, dict) and sim.get("frame") == "ENU":  # preset vectors are FRD: to the scenario's FLU
+        base = _flip_body_vectors(base)
     base.update(vehicle)
-    return {**data, "vehicle": base}
+    out = {**data, "vehicle": base}
+    for table, keys in preset_tables(name).items():  # a preset file's [motors] / [aero]: scenario keys win
+        mine = data.get(table)
+        out[table] = {**keys, **mine} if isinstance(mine, dict) else keys if mine is None else mine
+    return out
 
 
 # ----------------------------------------------------------------------------------------------
