@@ -27,8 +27,8 @@ REQUIRED = ("p_W", "q_WB", "w_B", "f_B", "omega")
 class Smoothing:
     """The Savitzky-Golay filter of the identification: ``window`` [s], polynomial ``order``."""
 
-    window: float = 0.04
-    order: int = 3
+    window: float = 0.05
+    order: int = 2
 
     def taps(self, dt: float) -> int:
         """Odd window length in samples for a step ``dt`` [s] (at least order + 2)."""
