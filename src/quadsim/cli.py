@@ -46,6 +46,9 @@ def _parser() -> argparse.ArgumentParser:
     from quadsim.sweep.commands import register as register_sweep
 
     register_sweep(sub)
+    from quadsim.cli_ident import register as register_ident  # identify, validate (issue 12)
+
+    register_ident(sub)
     cmp_ = sub.add_parser("compare", help="fly one closed-loop scenario with each built-in controller: one figure, one table")
     cmp_.add_argument("scenario", help="a closed-loop scenario TOML file or built-in name (e.g. compare-figure8)")
     cmp_.add_argument("-o", "--out", help="output folder (default: out/compare-NAME)")

@@ -11,7 +11,8 @@ parameter fitted here, so each group is one weighted linear least-squares proble
 3. **Moments** (roll and pitch stacked, each weighted by its residual level; then yaw):
    :math:`J\dot\omega+\omega\times J\omega = E_\tau(\mathbf r-\mathbf c)\,k_F\omega^2 + k_M\sum s_i\omega_i^2\mathbf e_3
    + J_r(\Omega_rq,-\Omega_rp,\dot\Omega_r) + c_\beta\,\boldsymbol\tau_\beta`, unknowns
-   :math:`J_x,J_y,J_z,c_x,c_y,k_M,J_r,c_\beta`. The absolute scale comes from :math:`k_F` (step 1)
+   :math:`J_x,J_y,J_z,c_x,c_y,k_M,J_r,c_\beta` and the yaw damping :math:`D_{r,z}` (``vehicle.angular_damping``:
+   a spinning vehicle's hubs meet the air sideways, so a steady spin needs a steady yaw torque). The absolute scale comes from :math:`k_F` (step 1)
    and the arm length; the yaw equation alone only fixes ratios of :math:`J_z, k_M, J_r`, so
    :math:`J_z=\rho(J_x+J_y)` with :math:`\rho` of the base preset (the vehicle's shape; 10 % is added
    to its uncertainty), substituted into all three equations.
@@ -36,6 +37,9 @@ from quadsim.ident.linear import LinearFit, fit_linear
 from quadsim.ident.signals import Signals, Smoothing, flight_signals
 from quadsim.ident.vehicle import PARAMETERS, Estimate, IdentifiedVehicle
 
+#: The motor time constant is reported only if its fit explains at least this share of the rotor
+#: acceleration's variance (else the command -> speed map does not hold, e.g. per-motor differences).
+MOTOR_R2_MIN = 0.5
 #: Relative 1-sigma added for J_z / (J_x + J_y) taken from the base preset.
 JZ_RATIO_PRIOR = 0.10
 
@@ -138,7 +142,9 @@ def fit_moments(S: dict, flight: np.ndarray, n_flights: int, geo: rg.Geometry, k
         for k, v in zip(rp_cols, rp.theta):
             theta[k] = v
         y_z = y3[:, 2] - A3[:, 2, :] @ theta  # yaw: known rigid-body and offset terms moved to the left
-        yaw = fit_linear(A3[:, 2, yaw_cols], y_z, tuple(names[k] for k in yaw_cols))
+        # yaw damping tau_z = -D_r,z r (vehicle.angular_damping, spec 5.1): the hubs' drag in a spin
+        A_z = np.column_stack([A3[:, 2, yaw_cols], S["w_B"][:, 2]])
+        yaw = fit_linear(A_z, y_z, tuple(names[k] for k in yaw_cols) + ("angular_damping_z",))
     return rp, yaw
 
 
@@ -224,7 +230,7 @@ def identify(flights: Sequence[Any], mass: float, preset: str = "crazyflie2", *,
         values[f"com_offset_{a}"] = Estimate(float(np.mean(c)), spread, "m", "mean of per-flight LS offsets "
                                              "(angular acceleration); sigma: flight-to-flight spread")
         per_flight_com[a] = dict(zip((s.name for s in sigs), c.tolist()))
-    if motor is not None and motor.value("inv_tau") > 0:
+    if motor is not None and motor.value("inv_tau") > 0 and motor.r2 >= MOTOR_R2_MIN:
         inv, s_inv = motor.value("inv_tau"), motor.std("inv_tau")
         values["motor_time_constant"] = Estimate(1.0 / inv, s_inv / inv ** 2, "s", "LS on rotor acceleration")
     diag: dict[str, Any] = {
@@ -284,3 +290,22 @@ def physical_checks(values: dict[str, Estimate], mass: float, geo: rg.Geometry, 
     }
     checks["all_ok"] = all(v.get("ok", True) for v in checks.values() if isinstance(v, dict))
     return checks
+
+
+def predicted(iv: IdentifiedVehicle, sig: Signals) -> dict[str, Any]:
+    """Measured and model-predicted specific force [m/s^2] and angular acceleration [rad/s^2] of one
+    flight with the identified values (same regressors as the fit; no per-flight offsets)."""
+    _, geo, _ = preset_geometry(iv.preset)
+    S = {k: getattr(sig, k) for k in ("v_B", "w_B", "dw_B", "f_B", "omega", "domega")}
+    v = iv.value
+    Fk, _ = rg.rotor_wrench_per_coefficient(geo, S["omega"])
+    K = np.array([v("rotor_drag_x"), v("rotor_drag_y"), v("rotor_drag_z")])
+    f_pred = (v("thrust_coefficient") * Fk[:, :3] + K * rg.rotor_drag_columns(S["omega"], S["v_B"])) / iv.mass
+    A3, y3, names = moment_system(S, np.zeros(len(sig.t), dtype=int), 1, geo, v("thrust_coefficient"), True)
+    theta = np.array([v(nm.replace("_0", "")) if nm.startswith("com_offset") else v(nm) for nm in names])
+    J = np.array([v("inertia_x"), v("inertia_y"), v("inertia_z")])
+    other = [k for k, nm in enumerate(names) if not nm.startswith("inertia")]
+    tau_net = y3 - A3[:, :, other] @ theta[other]
+    cross = rg.inertia_columns(S["w_B"], np.zeros_like(S["w_B"])) @ J  # omega x J omega
+    return {"name": sig.name, "t": sig.t, "f_meas": S["f_B"], "f_pred": f_pred, "dw_meas": S["dw_B"],
+            "dw_pred": (tau_net - cross) / J}

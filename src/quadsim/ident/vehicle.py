@@ -25,6 +25,7 @@ PARAMETERS: dict[str, tuple[str, str]] = {
     "com_offset_x": ("m", "vehicle.com_offset[0] (FRD)"),
     "com_offset_y": ("m", "vehicle.com_offset[1] (FRD)"),
     "rotor_inertia": ("kg m^2", "motors.rotor_inertia"),
+    "angular_damping_z": ("N m s/rad", "vehicle.angular_damping[2]"),
     "rotor_drag_x": ("kg/rad", "aero.rotor_drag[0]"),
     "rotor_drag_y": ("kg/rad", "aero.rotor_drag[1]"),
     "rotor_drag_z": ("kg/rad", "aero.rotor_drag[2]"),
@@ -76,6 +77,8 @@ class IdentifiedVehicle:
         v["thrust_coefficient"] = self.value("thrust_coefficient")
         v["torque_coefficient"] = self.value("torque_coefficient")
         v["com_offset"] = [self.value("com_offset_x"), self.value("com_offset_y"), 0.0]
+        if self.value("angular_damping_z") > 0:
+            v["angular_damping"] = [0.0, 0.0, self.value("angular_damping_z")]
         out: dict[str, Any] = {"vehicle": v}
         if self.value("rotor_inertia") > 0:
             out["motors"] = {"rotor_inertia": self.value("rotor_inertia")}
@@ -121,7 +124,8 @@ def vehicle_toml(iv: IdentifiedVehicle, flapping: bool = True) -> str:
              'frame = "NED"  # body axes of the vectors below (FRD)']
     comments = {"thrust_coefficient": "thrust_coefficient", "torque_coefficient": "torque_coefficient",
                 "inertia": "inertia_x", "com_offset": "com_offset_x", "rotor_inertia": "rotor_inertia",
-                "flapping_moment": "flapping_moment", "rotor_drag": "rotor_drag_x"}
+                "flapping_moment": "flapping_moment", "rotor_drag": "rotor_drag_x",
+                "angular_damping": "angular_damping_z"}
     for k, val in tables["vehicle"].items():
         lines.append(f"{k} = {_toml_value(val)}{_comment(comments[k], iv) if k in comments else ''}")
     for name in ("motors", "aero"):

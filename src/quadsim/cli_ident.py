@@ -1,0 +1,149 @@
+"""``quadsim identify`` and ``quadsim validate``: argument parsing and handlers (quadsim.ident)."""
+
+from __future__ import annotations
+
+import sys
+import time
+import warnings
+from pathlib import Path
+
+EXIT_OK, EXIT_INPUT = 0, 2
+
+
+def register(subparsers) -> None:
+    """Add the ``identify`` and ``validate`` subcommands."""
+    p = subparsers.add_parser("identify", help="fit a vehicle model to flight logs: OUT/vehicle.toml, values, report")
+    p.add_argument("logs", nargs="+", metavar="LOG", help="flight logs (Crazyflie micro-SD, PX4 ULog, CSV)")
+    p.add_argument("--mass", type=float, required=True, metavar="KG", help="take-off mass [kg] (known)")
+    p.add_argument("-o", "--out", required=True, metavar="OUT", help="output folder")
+    p.add_argument("--preset", default="crazyflie2", help="base preset: geometry and spins (default: crazyflie2)")
+    p.add_argument("--holdout", default="", metavar="NAME,...",
+                   help="flights (names or files) left out of the fit and validated on instead")
+    p.add_argument("--thrust-stand", metavar="CSV", help="thrust-stand table to fit and compare")
+    p.add_argument("--no-flapping", action="store_true", help="do not fit the flapping moment")
+    p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    p.set_defaults(handler=identify_command)
+    v = subparsers.add_parser("validate", help="open-loop prediction of flight logs with a vehicle model")
+    v.add_argument("logs", nargs="+", metavar="LOG", help="flight logs")
+    v.add_argument("--vehicle", required=True, metavar="FILE", help="vehicle.toml (quadsim identify) or a preset name")
+    v.add_argument("-o", "--out", metavar="OUT", help="output folder (default: out/validate)")
+    v.add_argument("--trim", type=float, default=2.0, metavar="S",
+                   help="per-flight trim from the first S seconds (0: none; default 2)")
+    v.add_argument("--stride", type=float, default=0.25, metavar="S", help="window spacing [s] (default 0.25)")
+    v.add_argument("--horizons", default="0.1,0.2,0.5", metavar="S,...", help="horizons [s] (default 0.1,0.2,0.5)")
+    v.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
+    v.set_defaults(handler=validate_command)
+
+
+def _error(msg: str) -> int:
+    print(f"quadsim: error: {msg}", file=sys.stderr)
+    return EXIT_INPUT
+
+
+def _read(paths: list[str]):
+    """Flights of ``paths`` (the flight-log readers; warnings are one line each on stderr)."""
+    import quadsim.flightlog as fl
+
+    reader = getattr(fl, "read_flight", None) or fl.read_crazyflie_sd
+    flights = []
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", fl.FlightLogWarning)
+        for p in paths:
+            flights.append(reader(p))
+    for w in caught:
+        if issubclass(w.category, fl.FlightLogWarning):
+            print(f"quadsim: warning: {w.message}", file=sys.stderr)
+    return flights
+
+
+def identify_command(args) -> int:
+    """Handler of ``quadsim identify``."""
+    from quadsim.flightlog import FlightLogError
+    from quadsim.io.errors import ScenarioError
+
+    if not args.mass > 0:
+        return _error(f"--mass: must be > 0 kg, got {args.mass:g}")
+    try:
+        flights = _read(args.logs)
+    except (FlightLogError, OSError) as exc:
+        return _error(str(exc))
+    hold = [h for h in args.holdout.split(",") if h]
+    names = {Path(p).name: f for p, f in zip(args.logs, flights)} | {f.name: f for f in flights}
+    unknown = [h for h in hold if Path(h).name not in names]
+    if unknown:
+        return _error(f"--holdout: '{unknown[0]}' is not one of the flights ({', '.join(f.name for f in flights)})")
+    held = [names[Path(h).name] for h in hold]
+    train = [f for f in flights if all(f is not h for h in held)]
+    if not train:
+        return _error("--holdout: every flight is held out; none is left to fit")
+    from quadsim.ident import identify, write_vehicle
+    from quadsim.ident.report import fit_figures, identification_report
+
+    start = time.perf_counter()
+    try:
+        iv = identify(train, args.mass, args.preset, flapping=not args.no_flapping, thrust_stand=args.thrust_stand)
+    except ScenarioError as exc:
+        return _error(f"--preset: {exc}")
+    except (ValueError, OSError) as exc:
+        return _error(str(exc))
+    wall = time.perf_counter() - start
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        return _error(f"-o: {out} exists and is not a folder")
+    paths = write_vehicle(iv, out)
+    vr = None
+    if held:
+        from quadsim.ident.validate import validate
+
+        vr = validate(held, iv)
+        vr.save(out, figures=not args.no_figures)
+    if not args.no_figures:
+        fit_figures(iv, train, out)
+    (out / "report.md").write_text(identification_report(iv, vr))
+    print(f"identified from {', '.join(iv.flights)} in {wall:.2f} s -> {paths['vehicle']}, {paths['json']}, "
+          f"{out / 'report.md'}")
+    for k, e in iv.values.items():
+        print(f"  {k:20s} {e.value:12.5g} +- {e.sigma:.2g} {e.unit}")
+    if not iv.diagnostics["physical_checks"]["all_ok"]:
+        print("quadsim: warning: some identified values fail the physical checks (see identified.json)", file=sys.stderr)
+    if vr is not None:
+        print(vr.table())
+    return EXIT_OK
+
+
+def validate_command(args) -> int:
+    """Handler of ``quadsim validate``."""
+    from quadsim.flightlog import FlightLogError
+    from quadsim.io.errors import ScenarioError
+
+    try:
+        horizons = tuple(float(h) for h in args.horizons.split(",") if h)
+    except ValueError:
+        return _error(f"--horizons: expected numbers separated by commas, got '{args.horizons}'")
+    if not horizons or min(horizons) <= 0:
+        return _error("--horizons: give at least one horizon > 0 s")
+    if not args.stride > 0:
+        return _error(f"--stride: must be > 0 s, got {args.stride:g}")
+    if args.trim < 0:
+        return _error(f"--trim: must be >= 0 s, got {args.trim:g}")
+    try:
+        flights = _read(args.logs)
+    except (FlightLogError, OSError) as exc:
+        return _error(str(exc))
+    from quadsim.ident.validate import validate
+
+    vehicle = args.vehicle
+    if vehicle.endswith(".toml") and not Path(vehicle).is_file():
+        return _error(f"--vehicle: no such file '{vehicle}'")
+    try:
+        vr = validate(flights, str(Path(vehicle).resolve()) if vehicle.endswith(".toml") else vehicle,
+                      horizons=horizons, stride=args.stride, trim_seconds=args.trim or None)
+    except ScenarioError as exc:
+        return _error(f"--vehicle: {exc}")
+    except ValueError as exc:
+        return _error(str(exc))
+    out = Path(args.out) if args.out else Path("out") / "validate"
+    paths = vr.save(out, figures=not args.no_figures)
+    print(vr.table())
+    print(f"-> {paths['json']}, {paths['table']}")
+    return EXIT_OK
