@@ -48,10 +48,12 @@ class RotorCommand:
 def table_segment(t: float, times: np.ndarray) -> tuple:
     """Rows (i0, i1) around ``t`` and the interpolation weight ``a`` in [0, 1) of a time table.
 
-    Before the first row and after the last the end row holds (i0 == i1, a = 0).
+    Before the first row and after the last the end row holds (i0 == i1, a = 0). At the first row's
+    time itself the first segment applies (a = 0), so its slope (the rotor acceleration of a speed
+    table) is seen from the table's start on.
     """
     n_rows = times.shape[0]
-    if n_rows == 1 or t <= times[0]:
+    if n_rows == 1 or t < times[0]:
         return 0, 0, 0.0
     if t >= times[n_rows - 1]:
         return n_rows - 1, n_rows - 1, 0.0
