@@ -20,6 +20,10 @@ parameter fitted here, so each group is one weighted linear least-squares proble
    changes do not leak into the inertia; the vehicle gets their mean (one offset for all flights:
    a new flight's battery placement is unknown) with the spread as its uncertainty.
 
+Sensor timing: the IMU channels of a real log may lag the rotor speeds (the gyro's low-pass
+filter); :func:`rotor_delay` picks the delay that leaves the smallest moment residuals from a grid
+and the fits use the rotor speeds delayed by it (reported as ``imu_delay_behind_rotor_speeds_s``).
+
 The mass is given; geometry (rotor positions, spins) comes from the base preset. Samples with any
 rotor below ``min_speed_fraction`` of the median speed (spin-up, landing) are left out.
 """
@@ -58,10 +62,10 @@ def preset_geometry(preset: str) -> tuple[dict[str, Any], rg.Geometry, Any]:
     return keys, rg.Geometry(p_B=np.array(rot.p_BRi_B), spin=np.array(rot.spin), axis_B=np.array(rot.axis_B)), params
 
 
-def _stack(sigs: Sequence[Signals], min_speed_fraction: float) -> tuple[dict[str, np.ndarray], np.ndarray]:
+def _stack(sigs: Sequence[Signals], min_speed_fraction: float, step: int = 1) -> tuple[dict[str, np.ndarray], np.ndarray]:
     keys = ("v_B", "w_B", "dw_B", "f_B", "omega", "domega")
-    out = {k: np.concatenate([getattr(s, k) for s in sigs]) for k in keys}
-    flight = np.concatenate([np.full(len(s.t), j) for j, s in enumerate(sigs)])
+    out = {k: np.concatenate([getattr(s, k)[::step] for s in sigs]) for k in keys}
+    flight = np.concatenate([np.full(len(s.t[::step]), j) for j, s in enumerate(sigs)])
     om = out["omega"]
     good = np.all(om > min_speed_fraction * np.median(om), axis=1) & np.all(np.isfinite(np.hstack(
         [out[k] for k in keys])), axis=1)
@@ -115,7 +119,7 @@ def moment_system(S: dict, flight: np.ndarray, n_flights: int, geo: rg.Geometry,
 
 
 def fit_moments(S: dict, flight: np.ndarray, n_flights: int, geo: rg.Geometry, k_F: float, jz_ratio: float,
-                flapping: bool) -> tuple[LinearFit, LinearFit]:
+                flapping: bool, rounds: int = 2) -> tuple[LinearFit, LinearFit]:
     """Step 3: (a) roll and pitch, stacked and weighted by their residual levels: J_x, J_y, the
     per-flight centre-of-mass offsets and the flapping moment, with J_z = rho (J_x + J_y); (b) yaw with
     that J_z: k_M and J_r. Two rounds, so that each stage uses the other's latest values."""
@@ -128,14 +132,14 @@ def fit_moments(S: dict, flight: np.ndarray, n_flights: int, geo: rg.Geometry, k
     rp_cols = [k for k, nm in enumerate(names) if k not in yaw_cols and nm != "inertia_z"]
     n = len(y3)
     yaw = None
-    for _ in range(2):
+    for _ in range(rounds):
         y_rp = y3[:, :2].copy()
         if yaw is not None:  # rotor inertia's gyroscopic moment, known from the yaw stage
             y_rp -= yaw.value("rotor_inertia") * A3[:, :2, iy["rotor_inertia"]]
         A = A3[:, :2, :][:, :, rp_cols].transpose(1, 0, 2).reshape(2 * n, len(rp_cols))
         y = y_rp.T.reshape(2 * n)
         axis_rms = np.ones(2)
-        for _ in range(2):
+        for _ in range(rounds):
             rp = fit_linear(A, y, tuple(names[k] for k in rp_cols), weights=np.repeat(1.0 / axis_rms, n))
             axis_rms = np.sqrt(np.mean(rp.residual.reshape(2, n) ** 2, axis=1))
         theta = np.zeros(len(names))
@@ -166,9 +170,50 @@ def thrust_bias(sig: Signals, geo: rg.Geometry, mass: float, k_F: float, K_z: fl
     return float(np.dot(model, meas) / np.dot(meas, meas) - 1.0)
 
 
+def _moment_fit_quality(sigs: Sequence[Signals], geo: rg.Geometry, mass: float, min_speed_fraction: float,
+                        flapping: bool, jz_ratio: float) -> float:
+    """Sum over roll, pitch and yaw of log(residual RMS) of the moment fits (lower is better)."""
+    S, flight = _stack(sigs, min_speed_fraction, SCAN_DECIMATION)
+    k_F = fit_thrust(S, geo, mass).value("thrust_coefficient")
+    rp, yaw = fit_moments(S, flight, len(sigs), geo, k_F, jz_ratio, flapping, rounds=1)
+    n = len(flight)
+    r = rp.residual.reshape(2, n)
+    return float(np.sum(np.log(np.sqrt(np.mean(r ** 2, axis=1)))) + np.log(yaw.rms))
+
+
+def rotor_delay(sigs: Sequence[Signals], geo: rg.Geometry, mass: float, min_speed_fraction: float, flapping: bool,
+                delays: Sequence[float], jz_ratio: float) -> tuple[float, dict[str, float]]:
+    """Delay [s] of the IMU channels behind the rotor speeds (sensor filters): the candidate of
+    ``delays`` whose moment fits leave the smallest residuals (grid search); 0 if ``delays`` is empty."""
+    if not len(delays):
+        return 0.0, {}
+    grid = np.sort(np.asarray(delays, dtype=float))
+    scan: dict[float, float] = {}
+
+    def quality(d: float) -> float:
+        if d not in scan:
+            scan[d] = _moment_fit_quality([s.delayed_rotors(d) for s in sigs], geo, mass, min_speed_fraction, flapping,
+                                          jz_ratio)
+        return scan[d]
+
+    coarse = grid[::2]  # every other candidate, then the neighbours of the best
+    best = min(coarse, key=lambda d: quality(float(d)))
+    k = int(np.searchsorted(grid, best))
+    for j in (k - 1, k + 1):
+        if 0 <= j < len(grid):
+            quality(float(grid[j]))
+    return min(scan, key=scan.get), dict(sorted(scan.items()))
+
+
+#: Candidate delays [s] of the IMU behind the rotor speeds searched by :func:`identify`; the scan
+#: fits every SCAN_DECIMATION-th sample (the smoothing window spans 25 samples at 500 Hz).
+SCAN_DECIMATION = 4
+DELAYS = tuple(np.round(np.arange(-0.02, 0.02001, 0.0025), 4))
+
+
 def identify(flights: Sequence[Any], mass: float, preset: str = "crazyflie2", *, flapping: bool = True,
              smoothing: Smoothing = Smoothing(), min_speed_fraction: float = 0.3,
-             thrust_stand: str | None = None) -> IdentifiedVehicle:
+             thrust_stand: str | None = None, delays: Sequence[float] = DELAYS) -> IdentifiedVehicle:
     """Fit a vehicle model to flights (:class:`~quadsim.flightlog.FlightData`); see the module docstring.
 
     Parameters
@@ -181,6 +226,9 @@ def identify(flights: Sequence[Any], mass: float, preset: str = "crazyflie2", *,
         Base preset (name or preset file): rotor geometry, spins, and the J_z / (J_x + J_y) prior.
     flapping : bool
         Fit the flapping moment (``[aero] flapping_moment``).
+    delays : sequence of float
+        Candidate delays [s] of the IMU channels behind the rotor speeds (:func:`rotor_delay`);
+        empty: none.
     thrust_stand : str, optional
         Thrust-stand CSV (:func:`quadsim.ident.thrust_stand.fit_thrust_stand`), fitted and reported
         next to the flight values.
@@ -195,12 +243,14 @@ def identify(flights: Sequence[Any], mass: float, preset: str = "crazyflie2", *,
     for s in sigs:
         if s.omega.shape[1] != geo.n:
             raise ValueError(f"flight {s.name}: {s.omega.shape[1]} rotor speeds, preset {preset} has {geo.n} rotors")
+    J0 = np.diag(base.J_B)
+    jz_ratio = float(J0[2] / (J0[0] + J0[1]))
+    delay, delay_scan = rotor_delay(sigs, geo, mass, min_speed_fraction, flapping, delays, jz_ratio)
+    sigs = [s.delayed_rotors(delay) for s in sigs]
     S, flight = _stack(sigs, min_speed_fraction)
     thrust = fit_thrust(S, geo, mass)
     k_F, K_z = thrust.value("thrust_coefficient"), thrust.value("rotor_drag_z")
     drag = fit_drag(S, flight, geo, mass, k_F, len(sigs))
-    J0 = np.diag(base.J_B)
-    jz_ratio = float(J0[2] / (J0[0] + J0[1]))
     mom, yaw = fit_moments(S, flight, len(sigs), geo, k_F, jz_ratio, flapping)
     motor = fit_motor(sigs)
 
@@ -240,6 +290,7 @@ def identify(flights: Sequence[Any], mass: float, preset: str = "crazyflie2", *,
         "thrust_bias_per_flight": {s.name: thrust_bias(s, geo, mass, k_F, K_z) for s in sigs},
         "thrust_coefficient_per_flight": {}, "com_offset_per_flight": per_flight_com,
         "physical_checks": physical_checks(values, mass, geo, base),
+        "imu_delay_behind_rotor_speeds_s": delay, "delay_scan_log_rms": delay_scan,
     }
     for j, s in enumerate(sigs):
         Sj, _ = _stack([s], min_speed_fraction)

@@ -3,17 +3,20 @@ r"""From a flight-data table to the smoothed signals and derivatives the estimat
 Every channel is resampled onto one uniform grid (the log's median step) and passed through the
 same zero-phase Savitzky-Golay filter (A. Savitzky and M. J. E. Golay, "Smoothing and
 differentiation of data by simplified least squares procedures", Anal. Chem. 36(8), 1964): a
-local polynomial of degree ``order`` fitted over ``window`` [s], evaluated (smoothing) or
-differentiated at its centre. Angular acceleration is the first derivative of the gyro,
+local polynomial of degree ``order`` fitted over ``window`` [s], evaluated at its centre, and
+then differentiated by central differences (same response on both sides of an equation, up to
+:math:`\sin(2\pi f\Delta t)/(2\pi f\Delta t)`, 0.3 % at 10 Hz and 500 Hz sampling). Angular
+acceleration is the first derivative of the gyro,
 world velocity the first derivative of the logged position (the logged velocity estimate is a
 few per cent off, data README). Because the same linear filter acts on the measured and on the
 modelled side of each equation, its smoothing does not bias a linear fit; being symmetric, it
-adds no delay. ``edge`` [s] is cut at both ends (and around gaps) where the filter is one-sided.
+adds no delay. ``edge`` [s] is cut at both ends, where the filter is one-sided; gaps are bridged by linear
+interpolation on the uniform grid.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 from scipy.signal import savgol_filter
@@ -40,8 +43,11 @@ class Smoothing:
         return savgol_filter(x, self.taps(dt), self.order, deriv=0, axis=0, mode="interp")
 
     def derivative(self, x: np.ndarray, dt: float) -> np.ndarray:
-        """Time derivative of ``x`` (n, ...) along axis 0 [unit/s]."""
-        return savgol_filter(x, self.taps(dt), self.order, deriv=1, delta=dt, axis=0, mode="interp")
+        """Time derivative of ``x`` (n, ...) along axis 0 [unit/s]: the central difference of the
+        smoothed signal, so that derivatives and smoothed signals share the filter's response (a
+        Savitzky-Golay derivative filter has another gain than its smoothing filter, which would bias
+        J = torque / angular acceleration by several per cent)."""
+        return np.gradient(self.smooth(x, dt), dt, axis=0)
 
 
 @dataclass(frozen=True)
@@ -72,6 +78,15 @@ class Signals:
     @property
     def dt(self) -> float:
         return float(self.t[1] - self.t[0])
+
+    def delayed_rotors(self, delay: float) -> Signals:
+        """The same flight with the rotor channels read ``delay`` [s] later: omega(t - delay)
+        (aligns rotor speeds with IMU channels that lag them by ``delay``, e.g. a gyro low-pass)."""
+        if delay == 0.0:
+            return self
+        shift = lambda a: np.column_stack([np.interp(self.t - delay, self.t, a[:, k])  # noqa: E731
+                                           for k in range(a.shape[1])])
+        return replace(self, omega=shift(self.omega), domega=shift(self.domega), raw_omega=shift(self.raw_omega))
 
     def rows(self, t0: float, t1: float) -> np.ndarray:
         """Boolean mask of the samples with t0 <= t < t1."""
