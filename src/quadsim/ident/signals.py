@@ -6,9 +6,8 @@ differentiation of data by simplified least squares procedures", Anal. Chem. 36(
 local polynomial of degree ``order`` fitted over ``window`` [s], evaluated at its centre, and
 then differentiated by central differences (same response on both sides of an equation, up to
 :math:`\sin(2\pi f\Delta t)/(2\pi f\Delta t)`, 0.3 % at 10 Hz and 500 Hz sampling). Angular
-acceleration is the first derivative of the gyro,
-world velocity the first derivative of the logged position (the logged velocity estimate is a
-few per cent off, data README). Because the same linear filter acts on the measured and on the
+acceleration is the first derivative of the gyro; world velocity is the Savitzky-Golay slope of
+the logged position (less noisy; the logged velocity estimate is a few per cent off, data README). Because the same linear filter acts on the measured and on the
 modelled side of each equation, its smoothing does not bias a linear fit; being symmetric, it
 adds no delay. ``edge`` [s] is cut at both ends, where the filter is one-sided; gaps are bridged by linear
 interpolation on the uniform grid.
@@ -48,6 +47,12 @@ class Smoothing:
         Savitzky-Golay derivative filter has another gain than its smoothing filter, which would bias
         J = torque / angular acceleration by several per cent)."""
         return np.gradient(self.smooth(x, dt), dt, axis=0)
+
+    def slope(self, x: np.ndarray, dt: float) -> np.ndarray:
+        """Time derivative of ``x`` by the Savitzky-Golay derivative filter (the local polynomial's
+        slope): far less noise than :meth:`derivative`, but another gain; used for the velocity from
+        positions, which enters the fits only at low frequency and is the initial state of a prediction."""
+        return savgol_filter(x, self.taps(dt), self.order, deriv=1, delta=dt, axis=0, mode="interp")
 
 
 @dataclass(frozen=True)
@@ -128,7 +133,7 @@ def flight_signals(flight, smoothing: Smoothing = Smoothing(), edge: float = 0.1
     p = _resample(t, flight.p_W, grid)
     qg = sm.smooth(_resample(t, q, grid), dt)
     qg /= np.linalg.norm(qg, axis=1, keepdims=True)
-    v_W = sm.derivative(p, dt)
+    v_W = sm.slope(p, dt)
     v_B = rotate_rows_by_quat(qg * np.array([1.0, -1.0, -1.0, -1.0]), v_W)  # R^T v_W: conjugate quaternion
     w_raw = _resample(t, flight.w_B, grid)
     f_raw = _resample(t, flight.f_B, grid)
