@@ -21,6 +21,8 @@ def register(subparsers) -> None:
                    help="flights (names or files) left out of the fit and validated on instead")
     p.add_argument("--thrust-stand", metavar="CSV", help="thrust-stand table to fit and compare")
     p.add_argument("--no-flapping", action="store_true", help="do not fit the flapping moment")
+    p.add_argument("--delay-scan", action="store_true",
+                   help="search the delay of the IMU behind the rotor speeds (needs a fast yaw manoeuvre)")
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(handler=identify_command)
     v = subparsers.add_parser("validate", help="open-loop prediction of flight logs with a vehicle model")
@@ -81,7 +83,10 @@ def identify_command(args) -> int:
 
     start = time.perf_counter()
     try:
-        iv = identify(train, args.mass, args.preset, flapping=not args.no_flapping, thrust_stand=args.thrust_stand)
+        from quadsim.ident.identify import DELAYS
+
+        iv = identify(train, args.mass, args.preset, flapping=not args.no_flapping, thrust_stand=args.thrust_stand,
+                      delays=DELAYS if args.delay_scan else ())
     except ScenarioError as exc:
         return _error(f"--preset: {exc}")
     except (ValueError, OSError) as exc:

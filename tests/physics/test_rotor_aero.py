@@ -125,3 +125,27 @@ def test_negative_flapping_moment_is_one_clear_error():
         quadsim.load_scenario(scenario(aero={"flapping_moment": -1e-8}))
     assert str(exc.value).startswith("aero.flapping_moment") and "must be >= 0" in str(exc.value)
     assert "\n" not in str(exc.value)
+
+
+def _forward_flight(aero):
+    """Level forward flight at 2 m/s, hover speeds, one 1 ms step: the pitch rate after it [rad/s]."""
+    s = scenario(aero=aero, initial={"velocity": [2.0, 0.0, 0.0]}, simulation={"duration": 0.001, "dt": 0.001})
+    return quadsim.simulate(s)
+
+
+def plant_applies_rotor_aero() -> bool:
+    """True once ``quadsim.model.dynamics.effects_rhs`` adds rotor_aero_wrench to f_e, tau_e."""
+    with_flap = _forward_flight({"flapping_moment": 1e-6})["q"][-1]
+    return abs(with_flap - _forward_flight({"rotor_drag": [0.0, 0.0, 1e-9]})["q"][-1]) > 1e-9
+
+
+@pytest.mark.xfail(not plant_applies_rotor_aero(), strict=True,
+                   reason="the plant does not add rotor_aero_wrench yet (the lead wires it into effects_rhs)")
+def test_plant_pitch_acceleration_from_flapping_in_forward_flight():
+    c_b = 1e-6
+    res = _forward_flight({"flapping_moment": c_b})
+    s = quadsim.load_scenario(scenario())
+    params = build_params(s)
+    w_h = float(np.sqrt(params.hover_thrust / (4 * params.rotors.k_F[0])))
+    q_dot = c_b * 4 * w_h * 2.0 / params.J_B[1, 1]  # +tau_y: nose up
+    np.testing.assert_allclose(res["q"][-1], q_dot * 0.001, rtol=1e-3)

@@ -21,8 +21,9 @@ parameter fitted here, so each group is one weighted linear least-squares proble
    a new flight's battery placement is unknown) with the spread as its uncertainty.
 
 Sensor timing: the IMU channels of a real log may lag the rotor speeds (the gyro's low-pass
-filter); :func:`rotor_delay` picks the delay that leaves the smallest moment residuals from a grid
-and the fits use the rotor speeds delayed by it (reported as ``imu_delay_behind_rotor_speeds_s``).
+filter); on request, :func:`rotor_delay` picks the delay that leaves the smallest yaw residual from
+a grid and the fits use the rotor speeds delayed by it (reported as
+``imu_delay_behind_rotor_speeds_s``; 0 by default).
 
 The mass is given; geometry (rotor positions, spins) comes from the base preset. Samples with any
 rotor below ``min_speed_fraction`` of the median speed (spin-up, landing) are left out.
@@ -30,6 +31,7 @@ rotor below ``min_speed_fraction`` of the median speed (spin-up, landing) are le
 
 from __future__ import annotations
 
+import math
 import time
 from collections.abc import Sequence
 from typing import Any
@@ -172,13 +174,15 @@ def thrust_bias(sig: Signals, geo: rg.Geometry, mass: float, k_F: float, K_z: fl
 
 def _moment_fit_quality(sigs: Sequence[Signals], geo: rg.Geometry, mass: float, min_speed_fraction: float,
                         flapping: bool, jz_ratio: float) -> float:
-    """Sum over roll, pitch and yaw of log(residual RMS) of the moment fits (lower is better)."""
+    """log(residual RMS) of the yaw moment fit (lower is better): the yaw equation holds the rotor
+    acceleration torque, the term most sensitive to the timing of the rotor speeds. Infinite where
+    the yaw fit needs a negative rotor inertia or torque coefficient."""
     S, flight = _stack(sigs, min_speed_fraction, SCAN_DECIMATION)
     k_F = fit_thrust(S, geo, mass).value("thrust_coefficient")
     rp, yaw = fit_moments(S, flight, len(sigs), geo, k_F, jz_ratio, flapping, rounds=1)
-    n = len(flight)
-    r = rp.residual.reshape(2, n)
-    return float(np.sum(np.log(np.sqrt(np.mean(r ** 2, axis=1)))) + np.log(yaw.rms))
+    if yaw.value("rotor_inertia") <= 0 or yaw.value("torque_coefficient") <= 0:
+        return math.inf  # a delay that needs a negative rotor inertia or torque coefficient is not physical
+    return float(np.log(yaw.rms))
 
 
 def rotor_delay(sigs: Sequence[Signals], geo: rg.Geometry, mass: float, min_speed_fraction: float, flapping: bool,
@@ -213,7 +217,7 @@ DELAYS = tuple(np.round(np.arange(-0.02, 0.02001, 0.0025), 4))
 
 def identify(flights: Sequence[Any], mass: float, preset: str = "crazyflie2", *, flapping: bool = True,
              smoothing: Smoothing = Smoothing(), min_speed_fraction: float = 0.3,
-             thrust_stand: str | None = None, delays: Sequence[float] = DELAYS) -> IdentifiedVehicle:
+             thrust_stand: str | None = None, delays: Sequence[float] = ()) -> IdentifiedVehicle:
     """Fit a vehicle model to flights (:class:`~quadsim.flightlog.FlightData`); see the module docstring.
 
     Parameters
@@ -227,8 +231,9 @@ def identify(flights: Sequence[Any], mass: float, preset: str = "crazyflie2", *,
     flapping : bool
         Fit the flapping moment (``[aero] flapping_moment``).
     delays : sequence of float
-        Candidate delays [s] of the IMU channels behind the rotor speeds (:func:`rotor_delay`);
-        empty: none.
+        Candidate delays [s] of the IMU channels behind the rotor speeds (:func:`rotor_delay`, e.g.
+        :data:`DELAYS`); empty (default): none. Opt-in: the scan needs strong yaw excitation (a fast
+        yaw manoeuvre among the flights); without it its optimum wanders over the grid.
     thrust_stand : str, optional
         Thrust-stand CSV (:func:`quadsim.ident.thrust_stand.fit_thrust_stand`), fitted and reported
         next to the flight values.

@@ -371,7 +371,7 @@ def _check_row(key: str, row: list[float], n: int) -> None:
 # ----------------------------------------------------------------------------------------------
 # Loading
 
-PRESETS = ("crazyflie2", "f450", "os4", "hexacopter", "octocopter")
+PRESETS = ("crazyflie2", "crazyflie21", "f450", "os4", "hexacopter", "octocopter")
 
 
 #: Tables a preset file may carry besides its ``[vehicle]`` keys (``quadsim identify`` writes them);
