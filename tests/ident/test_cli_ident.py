@@ -1,0 +1,59 @@
+"""``quadsim identify`` and ``quadsim validate`` from the command line: outputs and bad input."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import pytest
+
+from quadsim.cli import main
+from tests.ident.conftest import SHARED
+
+
+def _run(args):
+    return main(args)
+
+
+@pytest.mark.parametrize("args, key", [
+    (["identify", "nofile.bin", "--mass", "0.03", "-o", "OUT"], "nofile.bin"),
+    (["identify", "LOG", "--mass", "-1", "-o", "OUT"], "--mass"),
+    (["validate", "LOG", "--vehicle", "v.toml", "--horizons", "a,b"], "--horizons"),
+    (["validate", "LOG", "--vehicle", "v.toml", "--stride", "0"], "--stride"),
+])
+def test_bad_input_is_one_line_and_exit_2(args, key, capsys, tmp_path):
+    args = [str(tmp_path / a) if a in ("OUT", "nofile.bin") else a for a in args]
+    code = _run(args)
+    err = capsys.readouterr().err.strip()
+    assert code == 2
+    assert len(err.splitlines()) == 1 and err.startswith("quadsim: error:") and key in err
+
+
+def test_identify_with_holdout_then_validate(tmp_path, capsys):
+    if not SHARED.is_dir():
+        pytest.skip(f"real flight data not found at {SHARED}")
+    logs = [str(SHARED / n) for n in ("jana02", "jana05", "jana06")]
+    out = tmp_path / "cf"
+    code = _run(["identify", *logs, "--mass", "0.0347", "-o", str(out), "--holdout", "jana05", "--no-figures",
+                 "--thrust-stand", str(SHARED / "thrust-stand-cf21-stock-prop.csv")])
+    text = capsys.readouterr().out
+    assert code == 0, text
+    for f in ("vehicle.toml", "identified.json", "report.md", "validation.json", "validation.md"):
+        assert (out / f).is_file(), f
+    d = json.loads((out / "identified.json").read_text())
+    assert d["flights"] == ["jana02", "jana06"]
+    assert d["values"]["thrust_coefficient"]["sigma"] > 0
+    assert d["thrust_stand"]["rotors_on_stand"] == 4
+    assert "| model_trimmed |" in text
+    # an unknown held-out name: one line, exit 2
+    assert _run(["identify", *logs, "--mass", "0.0347", "-o", str(out), "--holdout", "jana99"]) == 2
+    assert "--holdout" in capsys.readouterr().err
+    # the written vehicle file validates another flight from the console script
+    res = subprocess.run([sys.executable, "-m", "quadsim.cli", "validate", str(SHARED / "jana03"), "--vehicle",
+                          str(out / "vehicle.toml"), "-o", str(tmp_path / "val"), "--stride", "1", "--no-figures"],
+                         capture_output=True, text=True)
+    assert res.returncode == 0, res.stderr
+    v = json.loads((tmp_path / "val" / "validation.json").read_text())
+    assert v["flights"] == ["jana03"] and v["windows"] > 0
+    assert set(v["summary"]) == {"model", "model_trimmed", "constant_velocity", "dead_reckoning"}
