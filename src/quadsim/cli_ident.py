@@ -110,7 +110,8 @@ def identify_command(args) -> int:
     for k, e in iv.values.items():
         print(f"  {k:20s} {e.value:12.5g} +- {e.sigma:.2g} {e.unit}")
     if not iv.diagnostics["physical_checks"]["all_ok"]:
-        print("quadsim: warning: some identified values fail the physical checks (see identified.json)", file=sys.stderr)
+        print("quadsim: warning: some identified values fail the physical checks (see identified.json)",
+              file=sys.stderr)
     if vr is not None:
         print(vr.table())
     return EXIT_OK

@@ -38,7 +38,8 @@ def synthetic_flight(seed: int, duration: float = 16.0, com_offset=None, name: s
     s = {"vehicle": v, "seed": seed, "initial": {"position": [0.0, 0.0, -1.0]},
          "controller": {"type": "geometric"},
          "reference": {"type": "steps", "times": [float(k) for k in range(n)], "positions": pos, "yaws_deg": yaws},
-         "motors": {"rotor_inertia": TRUTH["rotor_inertia"], "time_constant": MOTOR_TAU}, "aero": {"rotor_drag": TRUTH["rotor_drag"]},
+         "motors": {"rotor_inertia": TRUTH["rotor_inertia"], "time_constant": MOTOR_TAU},
+         "aero": {"rotor_drag": TRUTH["rotor_drag"]},
          "sensors": {"imu": {"rate_hz": 500.0, "accel_noise_density": 2e-3, "gyro_noise_density": 2e-4},
                      "mocap": {"rate_hz": 500.0, "position_noise": 5e-4, "attitude_noise_deg": 0.1}},
          "simulation": {"duration": duration, "dt": 0.001}}

@@ -1,7 +1,8 @@
 """Identification and validation on the real Crazyflie 2.1 flights of ../shared/data (skipped where absent).
 
 Holdout: identify on jana02 (figure-8), jana05 and jana06 (slow and fast yaw rotation) and check
-on jana00 (fastest figure-8, 0.7 m) and jana03 (figure-8, another controller), which the fit never saw. Goals of issue 12 that the plant can meet today are
+on jana00 (fastest figure-8, 0.7 m) and jana03 (figure-8, another controller), which the fit never
+saw. Goals of issue 12 that the plant can meet today are
 asserted; the open-loop prediction numbers are reported by ``quadsim validate`` (docs/identification.md).
 """
 

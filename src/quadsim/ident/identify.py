@@ -12,7 +12,8 @@ parameter fitted here, so each group is one weighted linear least-squares proble
    :math:`J\dot\omega+\omega\times J\omega = E_\tau(\mathbf r-\mathbf c)\,k_F\omega^2 + k_M\sum s_i\omega_i^2\mathbf e_3
    + J_r(\Omega_rq,-\Omega_rp,\dot\Omega_r) + c_\beta\,\boldsymbol\tau_\beta`, unknowns
    :math:`J_x,J_y,J_z,c_x,c_y,k_M,J_r,c_\beta` and the yaw damping :math:`D_{r,z}` (``vehicle.angular_damping``:
-   a spinning vehicle's hubs meet the air sideways, so a steady spin needs a steady yaw torque). The absolute scale comes from :math:`k_F` (step 1)
+   a spinning vehicle's hubs meet the air sideways, so a steady spin needs a steady yaw torque).
+   The absolute scale comes from :math:`k_F` (step 1)
    and the arm length; the yaw equation alone only fixes ratios of :math:`J_z, k_M, J_r`, so
    :math:`J_z=\rho(J_x+J_y)` with :math:`\rho` of the base preset (the vehicle's shape; 10 % is added
    to its uncertainty), substituted into all three equations.
@@ -64,7 +65,8 @@ def preset_geometry(preset: str) -> tuple[dict[str, Any], rg.Geometry, Any]:
     return keys, rg.Geometry(p_B=np.array(rot.p_BRi_B), spin=np.array(rot.spin), axis_B=np.array(rot.axis_B)), params
 
 
-def _stack(sigs: Sequence[Signals], min_speed_fraction: float, step: int = 1) -> tuple[dict[str, np.ndarray], np.ndarray]:
+def _stack(sigs: Sequence[Signals], min_speed_fraction: float, step: int = 1
+           ) -> tuple[dict[str, np.ndarray], np.ndarray]:
     keys = ("v_B", "w_B", "dw_B", "f_B", "omega", "domega")
     out = {k: np.concatenate([getattr(s, k)[::step] for s in sigs]) for k in keys}
     flight = np.concatenate([np.full(len(s.t[::step]), j) for j, s in enumerate(sigs)])

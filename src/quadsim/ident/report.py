@@ -85,7 +85,8 @@ def validation_figures(vr, out_dir: str | Path) -> dict[str, Path]:
                 for k in range(3):
                     ax = axs[r, k]
                     ax.plot(t, 100 * (m[:, k] - m[0, k]), color=COLORS[7], label="measured" if w == 0 else None)
-                    ax.plot(t, 100 * (p[:, k] - m[0, k]), "--", color=COLORS[w % 8], label="predicted" if w == 0 else None)
+                    ax.plot(t, 100 * (p[:, k] - m[0, k]), "--", color=COLORS[w % 8],
+                            label="predicted" if w == 0 else None)
                     ax.set_ylabel(f"{name}: {'NED'[k]} [cm]")
             axs[r, 0].legend()
         for k in range(3):

@@ -7,7 +7,8 @@ local polynomial of degree ``order`` fitted over ``window`` [s], evaluated at it
 then differentiated by central differences (same response on both sides of an equation, up to
 :math:`\sin(2\pi f\Delta t)/(2\pi f\Delta t)`, 0.3 % at 10 Hz and 500 Hz sampling). Angular
 acceleration is the first derivative of the gyro; world velocity is the Savitzky-Golay slope of
-the logged position (less noisy; the logged velocity estimate is a few per cent off, data README). Because the same linear filter acts on the measured and on the
+the logged position (less noisy; the logged velocity estimate is a few per cent off, data README).
+Because the same linear filter acts on the measured and on the
 modelled side of each equation, its smoothing does not bias a linear fit; being symmetric, it
 adds no delay. ``edge`` [s] is cut at both ends, where the filter is one-sided; gaps are bridged by linear
 interpolation on the uniform grid.

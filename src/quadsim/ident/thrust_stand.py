@@ -3,7 +3,8 @@ r"""Thrust-stand table fit: thrust coefficient and the command -> speed / thrust
 The table (e.g. the Crazyflie maker's, data README) has one row per reading: thrust as grams of
 force ``weight[g]``, motor command ``pwm`` (0..65535), battery voltage ``vbat[V]``, the rotor speed
 ``rpm1..rpm4`` [rev/min] of every rotor on the stand (the Crazyflie table's rows have all four
-turning: the whole vehicle is on the scale) and supply values. Fitted by linear least squares (:func:`quadsim.ident.linear.fit_linear`, rows with the
+turning: the whole vehicle is on the scale) and supply values. Fitted by linear least squares
+(:func:`quadsim.ident.linear.fit_linear`, rows with the
 motor turning):
 
 * :math:`T = k_F\sum_i\omega_i^2 + T_0` over the turning rotors (:math:`T_0`: the scale's tare offset,
@@ -39,7 +40,8 @@ def read_thrust_stand(path: str | Path) -> dict[str, np.ndarray]:
     miss = [c for c in need if c not in head]
     rpm = [c for c in head if c.startswith("rpm")]
     if miss or not rpm:
-        raise ValueError(f"{path}: thrust-stand columns {', '.join(miss or ['rpm1..'])} missing (header: {', '.join(head)})")
+        raise ValueError(f"{path}: thrust-stand columns {', '.join(miss or ['rpm1..'])} missing "
+                         f"(header: {', '.join(head)})")
     try:
         data = np.array([[float(x) for x in r] for r in rows[1:] if r], dtype=float)
     except ValueError as exc:

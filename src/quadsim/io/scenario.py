@@ -391,7 +391,8 @@ def _preset_file(name: str) -> dict[str, Any]:
     except OSError as exc:
         raise ScenarioError("vehicle.preset", f"cannot read preset file '{name}': {exc.strerror or exc}") from None
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
-        raise ScenarioError("vehicle.preset", f"preset file '{name}' is not valid TOML: {_one_line(str(exc))}") from None
+        raise ScenarioError("vehicle.preset",
+                            f"preset file '{name}' is not valid TOML: {_one_line(str(exc))}") from None
 
 
 def preset_dict(name: str) -> dict[str, Any]:
@@ -403,7 +404,8 @@ def preset_dict(name: str) -> dict[str, Any]:
     data = {k: v for k, v in _preset_file(name).items() if k not in PRESET_TABLES}
     frame = data.pop("frame", "NED")
     if frame not in ("NED", "ENU"):
-        raise ScenarioError("vehicle.preset", f"preset file '{name}': frame must be 'NED' or 'ENU', got {_given(frame)}")
+        raise ScenarioError("vehicle.preset",
+                            f"preset file '{name}': frame must be 'NED' or 'ENU', got {_given(frame)}")
     return _flip_body_vectors(data) if frame == "ENU" else data
 
 
@@ -565,7 +567,8 @@ _UNITS = {
     "input.rotor_speeds": "rad/s", "input.rotor_thrusts": "N", "input.times": "s",
     "motors.time_constant": "s", "motors.time_constant_up": "s", "motors.time_constant_down": "s",
     "motors.speed_min": "rad/s", "motors.speed_max": "rad/s", "motors.slew_rate_max": "rad/s^2",
-    "motors.rotor_inertia": "kg m^2", "aero.quadratic_drag": "N s^2/m^2", "aero.rotor_drag": "kg/rad", "aero.induced_drag": "kg/rad",
+    "motors.rotor_inertia": "kg m^2", "aero.quadratic_drag": "N s^2/m^2", "aero.rotor_drag": "kg/rad",
+    "aero.induced_drag": "kg/rad",
     "wind.velocity": "m/s", "ground.natural_frequency": "rad/s", "ground.friction_speed": "m/s",
     "ground.crash_speed": "m/s", "ground.rotor_radius": "m", "mass_change.flow_rate": "kg/s",
     "mass_change.drops.mass": "kg", "faults.time": "s", "sensors.imu.rate_hz": "Hz", "sensors.mocap.rate_hz": "Hz",
