@@ -44,16 +44,15 @@ def _error(msg: str) -> int:
 
 def _read(paths: list[str]):
     """Flights of ``paths`` (the flight-log readers; warnings are one line each on stderr)."""
-    import quadsim.flightlog as fl
+    from quadsim.flightlog import FlightLogWarning, read_flight
 
-    reader = getattr(fl, "read_flight", None) or fl.read_crazyflie_sd
     flights = []
     with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", fl.FlightLogWarning)
+        warnings.simplefilter("always", FlightLogWarning)
         for p in paths:
-            flights.append(reader(p))
+            flights.append(read_flight(p))
     for w in caught:
-        if issubclass(w.category, fl.FlightLogWarning):
+        if issubclass(w.category, FlightLogWarning):
             print(f"quadsim: warning: {w.message}", file=sys.stderr)
     return flights
 

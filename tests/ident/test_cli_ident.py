@@ -30,6 +30,24 @@ def test_bad_input_is_one_line_and_exit_2(args, key, capsys, tmp_path):
     assert len(err.splitlines()) == 1 and err.startswith("quadsim: error:") and key in err
 
 
+def test_identify_and_validate_synthetic_csv_logs(synthetic_flights, tmp_path, capsys):
+    """The CSV layout of quadsim.flightlog, in ENU axes: the same values as the Python API."""
+    from quadsim.flightlog import write_csv
+    from quadsim.ident import identify
+
+    logs = [str(write_csv(f, tmp_path / f"{f.name}.csv", frame="ENU")) for f in synthetic_flights[:2]]
+    out = tmp_path / "syn"
+    assert _run(["identify", *logs, "--mass", "0.0347", "-o", str(out), "--no-figures"]) == 0
+    d = json.loads((out / "identified.json").read_text())
+    api = identify(synthetic_flights[:2], 0.0347, "crazyflie2")
+    for k in ("thrust_coefficient", "inertia_x", "rotor_inertia"):
+        assert d["values"][k]["value"] == pytest.approx(api.value(k), rel=1e-6), k
+    capsys.readouterr()
+    assert _run(["validate", logs[1], "--vehicle", str(out / "vehicle.toml"), "-o", str(tmp_path / "v"),
+                 "--stride", "2", "--no-figures"]) == 0
+    assert "| model_trimmed |" in capsys.readouterr().out
+
+
 def test_identify_with_holdout_then_validate(tmp_path, capsys):
     if not SHARED.is_dir():
         pytest.skip(f"real flight data not found at {SHARED}")
