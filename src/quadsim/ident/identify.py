@@ -18,8 +18,9 @@ parameter fitted here, so each group is one weighted linear least-squares proble
    :math:`J_z=\rho(J_x+J_y)` with :math:`\rho` of the base preset (the vehicle's shape; 10 % is added
    to its uncertainty), substituted into all three equations.
    The centre-of-mass offset (battery placement) is fitted per flight so that its flight-to-flight
-   changes do not leak into the inertia; the vehicle gets their mean (one offset for all flights:
-   a new flight's battery placement is unknown) with the spread as its uncertainty.
+   changes do not leak into the inertia; the vehicle gets their mean weighted by flight duration
+   (what one offset fitted to all flights weighs; a new flight's battery placement is unknown) with
+   the weighted spread as its uncertainty.
 
 Sensor timing: the IMU channels of a real log may lag the rotor speeds (the gyro's low-pass
 filter); on request, :func:`rotor_delay` picks the delay that leaves the smallest yaw residual from
@@ -281,10 +282,13 @@ def identify(flights: Sequence[Any], mass: float, preset: str = "crazyflie2", *,
     values["inertia_z"] = Estimate(jz_ratio * jxy, jz_ratio * jxy * float(np.hypot(s_jxy / jxy, JZ_RATIO_PRIOR)),
                                    "kg m^2", f"J_z/(J_x+J_y) = {jz_ratio:.4g} of preset {preset} (+-10 %)")
     per_flight_com = {}
+    w = np.bincount(flight, minlength=len(sigs)).astype(float)  # samples per flight: what one LS offset weighs
     for a in "xy":  # one offset for all flights: their mean; its uncertainty: the flight-to-flight spread
         c = np.array([mom.value(f"com_offset_{a}_{j}") for j in range(len(sigs))])
-        spread = float(np.std(c, ddof=1)) if len(c) > 1 else float(mom.std(f"com_offset_{a}_0"))
-        values[f"com_offset_{a}"] = Estimate(float(np.mean(c)), spread, "m", "mean of per-flight LS offsets "
+        mean = float(np.average(c, weights=w))
+        spread = float(np.sqrt(np.average((c - mean) ** 2, weights=w))) if len(c) > 1 else float(
+            mom.std(f"com_offset_{a}_0"))
+        values[f"com_offset_{a}"] = Estimate(mean, spread, "m", "duration-weighted mean of per-flight LS offsets "
                                              "(angular acceleration); sigma: flight-to-flight spread")
         per_flight_com[a] = dict(zip((s.name for s in sigs), c.tolist()))
     if motor is not None and motor.value("inv_tau") > 0 and motor.r2 >= MOTOR_R2_MIN:
