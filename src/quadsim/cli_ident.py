@@ -131,15 +131,15 @@ def validate_command(args) -> int:
         return _error(f"--stride: must be > 0 s, got {args.stride:g}")
     if args.trim < 0:
         return _error(f"--trim: must be >= 0 s, got {args.trim:g}")
+    vehicle = args.vehicle
+    if vehicle.endswith(".toml") and not Path(vehicle).is_file():
+        return _error(f"--vehicle: no such file '{vehicle}'")
     try:
         flights = _read(args.logs)
     except (FlightLogError, OSError) as exc:
         return _error(str(exc))
     from quadsim.ident.validate import validate
 
-    vehicle = args.vehicle
-    if vehicle.endswith(".toml") and not Path(vehicle).is_file():
-        return _error(f"--vehicle: no such file '{vehicle}'")
     try:
         vr = validate(flights, str(Path(vehicle).resolve()) if vehicle.endswith(".toml") else vehicle,
                       horizons=horizons, stride=args.stride, trim_seconds=args.trim or None)
