@@ -25,9 +25,8 @@ LAYERS = (
     ("io", "flightlog"),
     ("assemble",),
     ("run",),
-    ("ident",),
     ("viz",),
-    ("sweep",),
+    ("sweep", "ident"),
     ("benchmark", "cli"),
 )
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}

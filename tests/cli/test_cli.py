@@ -228,7 +228,7 @@ def test_every_subcommand_has_a_handler_and_python_m_runs_the_same_command():
     parser = build_parser()
     names = next(a for a in parser._actions if a.dest == "command").choices
     assert list(names) == ["fly", "examples", "report", "view", "equations", "trim", "linearize", "sweep",
-                           "compare", "bench"]
+                           "compare", "bench", "identify", "validate"]
     for name, sub in names.items():
         assert callable(sub.get_default("handler")), name
     proc = subprocess.run([sys.executable, "-m", "quadsim.cli", "--version"], capture_output=True, text=True)

@@ -2,7 +2,7 @@
 
 Each command group has its module (:mod:`~quadsim.cli.fly`, :mod:`~quadsim.cli.viz`,
 :mod:`~quadsim.cli.analysis`, :mod:`~quadsim.cli.sweep`, :mod:`~quadsim.cli.compare`,
-:mod:`~quadsim.cli.bench`) with a ``register(subparsers)`` that adds its subcommands; each parsed
+:mod:`~quadsim.cli.bench`, :mod:`~quadsim.cli.ident`) with a ``register(subparsers)`` that adds its subcommands; each parsed
 namespace carries its handler in ``args.handler`` (``handler(args) -> exit code``). The work is
 done by the library layers (``run``, ``io``, ``analysis``, ``viz``, ``sweep``, ``benchmark``);
 nothing below ``cli`` imports it.
@@ -47,12 +47,12 @@ def fail(message: object) -> int:
 def build_parser() -> argparse.ArgumentParser:
     """The ``quadsim`` parser with every subcommand (in the order ``quadsim --help`` lists them)."""
     from quadsim._version import __version__
-    from quadsim.cli import analysis, bench, compare, fly, sweep, viz
+    from quadsim.cli import analysis, bench, compare, fly, ident, sweep, viz
 
     p = Parser(prog="quadsim", description="Quadrotor modeling, simulation and analysis.")
     p.add_argument("--version", action="version", version=f"quadsim {__version__}")
     sub = p.add_subparsers(dest="command", metavar="COMMAND", parser_class=Parser)
-    for group in (fly, viz, analysis, sweep, compare, bench):
+    for group in (fly, viz, analysis, sweep, compare, bench, ident):
         group.register(sub)
     return p
 

@@ -47,7 +47,7 @@ Command = Annotated[Union[Annotated[list[float], Tag(ROW_TAG)], Annotated[list[l
                     Discriminator(_nested)]
 
 #: Vehicle presets (``quadsim/io/presets/NAME.toml``), for ``vehicle.preset``.
-PRESETS = ("crazyflie2", "f450", "os4", "hexacopter", "octocopter")
+PRESETS = ("crazyflie2", "crazyflie21", "f450", "os4", "hexacopter", "octocopter")
 #: Rotors of each ``vehicle.layout``.
 LAYOUT_ROTORS = {"+": 4, "x": 4, "hex+": 6, "hexx": 6, "octo+": 8, "octox": 8, "coax-x": 8}
 
@@ -126,6 +126,7 @@ UNITS = {
     "motors.time_constant": "s", "motors.time_constant_up": "s", "motors.time_constant_down": "s",
     "motors.speed_min": "rad/s", "motors.speed_max": "rad/s", "motors.slew_rate_max": "rad/s^2",
     "motors.rotor_inertia": "kg m^2", "aero.quadratic_drag": "N s^2/m^2", "aero.rotor_drag": "kg/rad",
+    "aero.induced_drag": "kg/rad",
     "wind.velocity": "m/s", "ground.natural_frequency": "rad/s", "ground.friction_speed": "m/s",
     "ground.crash_speed": "m/s", "ground.rotor_radius": "m", "mass_change.flow_rate": "kg/s",
     "mass_change.drops.mass": "kg", "faults.time": "s", "sensors.imu.rate_hz": "Hz", "sensors.mocap.rate_hz": "Hz",
