@@ -72,7 +72,9 @@ def _time(fn, repeats: int) -> float:
 
 def case_open_loop_rk4(n: int, steps: int, repeats: int) -> tuple[float, str]:
     from quadsim.integrate.fixed import integrate_fixed
+    from quadsim.integrate.rk import kernel_stages
     from quadsim.integrate.tableau import RK4
+    from quadsim.model.plant import command_inputs, plant_inputs
     from quadsim.sim.batch import integrate_batch_arrays
     from quadsim.model.state import AttitudeModel
 
@@ -81,8 +83,8 @@ def case_open_loop_rk4(n: int, steps: int, repeats: int) -> tuple[float, str]:
         t = np.arange(steps + 1) * 1e-3
         X = np.empty((steps + 1, 13))
         X[0] = X0[:, 0]
-        args = (c.times, c.values, int(c.kind), p.rotors.k_F, p.rotors.mixer, p.pvec)
-        return _time(lambda: integrate_fixed(0, RK4.a, RK4.b, RK4.c, t, X, 0, steps, *args), repeats), "single-vehicle kernel, full log"
+        args = (kernel_stages(RK4), plant_inputs(p, AttitudeModel.QUATERNION), p.rotors.k_F, command_inputs(c), t, X)
+        return _time(lambda: integrate_fixed(*args, 0, steps), repeats), "single-vehicle kernel, full log"
     t_grid = np.arange(steps + 1) * 1e-3
     return _time(lambda: integrate_batch_arrays(AttitudeModel.QUATERNION, "rk4", X0, W, P, t_grid), repeats), \
         "batch kernel, final states only"

@@ -3,12 +3,17 @@
 from __future__ import annotations
 
 import numpy as np
-from quadsim.control.allocation import allocation_matrices
+from quadsim.control.allocation import allocation_inputs, allocation_matrices
+from quadsim.control.base import controller_inputs
+from quadsim.integrate.rk import kernel_stages
 from quadsim.integrate.tableau import RK4
 from quadsim.io.build import build_params, time_grid
 from quadsim.io.control_spec import PRESET_ROTOR_SPEED_MAX
 from quadsim.io.scenario import load_scenario
-from quadsim.sim.closedloop import ALLOC_PRIORITIZED, fly_closed_kernel
+from quadsim.model.plant import plant_inputs
+from quadsim.model.state import AttitudeModel
+from quadsim.sim.closedloop import ALLOC_PRIORITIZED, Timing, closed_loop_log, fly_closed_kernel, no_mocap
+from quadsim.traj.reference import reference_inputs
 
 OS4_OMEGA_MAX = 2.0 * (0.65 * 9.80665 / (4 * 3.13e-5)) ** 0.5  # twice the hover speed (documented default)
 OMEGA_MAX = {**PRESET_ROTOR_SPEED_MAX, "os4": OS4_OMEGA_MAX}
@@ -28,12 +33,14 @@ def fly(params_plant, controller, ref, x0, duration, params_alloc=None, omega_ma
     n = nominal.rotors.n
     tg = time_grid(duration, dt)
     N = len(tg)
-    X, REF, OM, SAT = np.empty((N, len(x0))), np.empty((N, 4)), np.empty((N, n)), np.empty(N)
+    log = closed_loop_log(np.asarray(x0, float), N, n, False)
+    X, REF, OM, SAT = log.X, log.REF, log.OMEGA, log.SAT
     n_sub = int(round(1.0 / (controller.rate_hz * dt)))
-    st, last = fly_closed_kernel(0, RK4.a, RK4.b, RK4.c, tg, n_sub, np.asarray(x0, float), params_plant.pvec,
-                                 np.ascontiguousarray(params_plant.rotors.mixer), int(controller.kind),
-                                 controller.vector, int(ref.kind), ref.params, ALLOC_PRIORITIZED, P,
-                                 np.zeros(n), np.full(n, omega_max ** 2), controller.init(), X, REF, OM, SAT)
+    st, last = fly_closed_kernel(plant_inputs(params_plant, AttitudeModel.QUATERNION),
+                                 Timing(kernel_stages(RK4), tg, n_sub), controller_inputs(controller),
+                                 reference_inputs(ref), allocation_inputs(ALLOC_PRIORITIZED, P, np.zeros(n),
+                                                                          np.full(n, omega_max)),
+                                 no_mocap(), log)
     return st, tg[: last + 1], X[: last + 1], REF[: last + 1], OM[: last + 1], SAT[: last + 1]
 
 

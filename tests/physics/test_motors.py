@@ -86,8 +86,9 @@ def test_rotor_acceleration_torque_from_the_command_slope():
 def test_gyroscopic_torque_matches_spec_5_4():
     """J w dot gains J_r Omega_r (q, -p, 0): check the right-hand side at a state with p, q != 0."""
     from quadsim.io.build import build_command, build_effects, build_params
-    from quadsim.model.dynamics import effects_rhs
-    from quadsim.sim.openloop import plant_rot
+    from quadsim.model.dynamics import effects_rhs, effects_work
+    from quadsim.model.plant import command_inputs, effects_plant_inputs
+    from quadsim.model.state import AttitudeModel
 
     jr = 6e-5
     w = np.array([250.0, 200.0, 240.0, 210.0])
@@ -102,8 +103,8 @@ def test_gyroscopic_torque_matches_spec_5_4():
         c = build_command(s, p)
         fx = build_effects(s, p)
         xd = np.empty(13)
-        effects_rhs(0, 0.0, x, c.times, c.values, int(c.kind), plant_rot(p), p.pvec, fx.arrays(),
-                    np.empty(p.pvec.shape[0]), np.empty((3, 4)), xd)
+        effects_rhs(0.0, x, command_inputs(c), effects_plant_inputs(p, AttitudeModel.QUATERNION, fx),
+                    effects_work(4), xd)
         out.append(xd)
     spin = np.array([-1.0, 1.0, -1.0, 1.0])  # "+" layout
     Om = spin @ w

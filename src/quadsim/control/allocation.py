@@ -24,6 +24,9 @@ reference behaviour of the spec (per-rotor clipping) is :func:`allocate_clip`.
 
 from __future__ import annotations
 
+from enum import IntEnum
+from typing import NamedTuple
+
 import numpy as np
 from numba import njit
 
@@ -31,6 +34,31 @@ from quadsim.model.rotor import RotorSet
 
 #: Relative slack under which a rotor counts as "at its limit" (saturation flag, metrics).
 SAT_TOL = 1e-9
+
+
+class AllocScheme(IntEnum):
+    """Allocation schemes (integer codes for compiled code)."""
+
+    PRIORITIZED = 0  # roll/pitch, thrust, yaw (allocate_prioritized)
+    CLIP = 1  # per-rotor clipping, the spec's reference behaviour (allocate_clip)
+
+
+_CLIP = int(AllocScheme.CLIP)
+
+
+class AllocationInputs(NamedTuple):
+    """Allocation as the compiled closed loop reads it (stacked over vehicles in a batch)."""
+
+    scheme: int  # AllocScheme code
+    P: np.ndarray  # (N, 4) inverse / pseudo-inverse of the *nominal* mixer
+    w2_min: np.ndarray  # (N,) squared rotor speed limits [(rad/s)^2]
+    w2_max: np.ndarray  # (N,)
+
+
+def allocation_inputs(scheme: int, P: np.ndarray, omega_min: np.ndarray, omega_max: np.ndarray) -> AllocationInputs:
+    """The :class:`AllocationInputs` of a scheme, the nominal ``P`` and the speed limits [rad/s]."""
+    return AllocationInputs(int(scheme), np.ascontiguousarray(P), np.ascontiguousarray(omega_min ** 2),
+                            np.ascontiguousarray(omega_max ** 2))
 
 
 def allocation_matrices(rotors: RotorSet) -> tuple[np.ndarray, np.ndarray]:
@@ -145,6 +173,14 @@ def allocate_prioritized(wrench: np.ndarray, P: np.ndarray, w2_min: np.ndarray, 
         x = omega_sq[i] + f * P[i, 3] * wrench[3]
         omega_sq[i] = min(max(x, w2_min[i]), w2_max[i])  # 4. round-off
     return sat
+
+
+@njit(cache=True, error_model="numpy")
+def allocate_scheme(alloc, wrench: np.ndarray, omega_sq: np.ndarray) -> int:
+    """Allocate ``wrench`` into ``omega_sq`` by the scheme of ``alloc`` (:class:`AllocationInputs`); returns the saturation flag."""
+    if alloc.scheme == _CLIP:
+        return allocate_clip(wrench, alloc.P, alloc.w2_min, alloc.w2_max, omega_sq)
+    return allocate_prioritized(wrench, alloc.P, alloc.w2_min, alloc.w2_max, omega_sq)
 
 
 def allocate(wrench, rotors: RotorSet, omega_min, omega_max) -> tuple[np.ndarray, bool]:

@@ -11,13 +11,13 @@ A controller is anything with
 
 The step must not keep hidden state (style guide R7): everything it needs next time is in
 ``c_next``. Built-in controllers (:class:`BuiltinController`) also run compiled inside
-:func:`quadsim.sim.closedloop.fly_closed_kernel` through :func:`controller_step`.
+:func:`quadsim.sim.closedloop.fly_closed_kernel` through :func:`controller_step` (inputs :class:`ControllerInputs`).
 """
 
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from numba import njit
@@ -63,16 +63,28 @@ class Controller(Protocol):
     def step(self, t: float, x: np.ndarray, ref: FlatRef, c: Any) -> tuple[np.ndarray, Any]: ...
 
 
+_PID = int(CtrlKind.PID)
+_LQR = int(CtrlKind.LQR)
+
+
 @njit(cache=True, error_model="numpy")
 def controller_step(kind: int, t: float, x: np.ndarray, ref: np.ndarray, gains: np.ndarray, cs: np.ndarray,
                     wrench: np.ndarray) -> None:
     """Compiled dispatch on :class:`~quadsim.control.layout.CtrlKind`; ``cs`` is updated in place."""
-    if kind == 0:
+    if kind == _PID:
         pid_step(t, x, ref, gains, cs, wrench)
-    elif kind == 1:
+    elif kind == _LQR:
         lqr_step(t, x, ref, gains, cs, wrench)
     else:
         geometric_step(t, x, ref, gains, cs, wrench)
+
+
+class ControllerInputs(NamedTuple):
+    """A built-in controller as the compiled closed loop reads it (stacked over vehicles in a batch)."""
+
+    kind: int  # CtrlKind code
+    gains: np.ndarray  # packed gain vector (layout quadsim.control.layout)
+    state: np.ndarray  # (CS_SIZE,) controller state: initial on entry, final on return
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -111,3 +123,8 @@ class BuiltinController:
         c = np.array(c, dtype=np.float64, copy=True)
         c[CS_SAT] = 1.0 if saturated else 0.0
         return c
+
+
+def controller_inputs(controller: BuiltinController) -> ControllerInputs:
+    """The :class:`ControllerInputs` of ``controller``: kind, gain vector and a fresh initial state."""
+    return ControllerInputs(int(controller.kind), controller.vector, controller.init())

@@ -15,18 +15,20 @@ import numpy as np
 from quadsim.integrate.fixed import plant_rhs
 from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN
-from quadsim.model.state import Q_WB, AttitudeModel
+from quadsim.model.plant import Command, Plant
+from quadsim.model.state import I_PITCH, Q_WB, QUAT_CODE
 
 ADAPTIVE_METHODS = ("RK45", "DOP853", "LSODA")
 QUAT_STABILIZATION = 10.0  # 1/s, gain k of the norm-stabilizing term (spec section 3)
 
 
 def integrate_adaptive(
-    model: AttitudeModel, method: str, t_grid: np.ndarray, x0: np.ndarray, cmd_times: np.ndarray,
-    cmd_values: np.ndarray, cmd_kind: int, k_F: np.ndarray, mixer: np.ndarray, pvec: np.ndarray,
+    method: str, plant: Plant, k_F: np.ndarray, command: Command, t_grid: np.ndarray, x0: np.ndarray,
     rtol: float, atol: float, progress: Callable[[float], None] | None = None,
 ) -> tuple[RunStatus, np.ndarray, str]:
     """Integrate with ``scipy.integrate.solve_ivp`` and sample the solution at ``t_grid``.
+
+    ``plant``, ``k_F`` and ``command`` as in :func:`~quadsim.integrate.fixed.integrate_fixed`.
 
     Returns
     -------
@@ -35,14 +37,13 @@ def integrate_adaptive(
     """
     from scipy.integrate import solve_ivp  # imported here: SciPy is only needed for reference runs
 
-    omega_sq = np.empty(cmd_values.shape[1])
+    omega_sq = np.empty(command.values.shape[1])
     wrench = np.empty(4)
-    code = int(model)
-    is_quat = model is AttitudeModel.QUATERNION
+    is_quat = plant.model == QUAT_CODE
 
     def fun(t: float, x: np.ndarray) -> np.ndarray:
         xdot = np.empty_like(x)
-        plant_rhs(code, t, x, cmd_times, cmd_values, cmd_kind, k_F, mixer, pvec, omega_sq, wrench, xdot)
+        plant_rhs(t, x, plant, k_F, command, omega_sq, wrench, xdot)
         if is_quat:
             q = x[Q_WB]
             xdot[Q_WB] -= QUAT_STABILIZATION * (q @ q - 1.0) * q
@@ -53,7 +54,7 @@ def integrate_adaptive(
     events = []
     if not is_quat:
         def singular(t: float, x: np.ndarray) -> float:
-            return np.cos(x[7]) - EULER_COS_PITCH_MIN  # crosses zero before pitch reaches +-90 deg
+            return np.cos(x[I_PITCH]) - EULER_COS_PITCH_MIN  # crosses zero before pitch reaches +-90 deg
 
         singular.terminal = True
         events.append(singular)

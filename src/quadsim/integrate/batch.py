@@ -8,8 +8,9 @@ inner loops run over the vehicles of a block with unit stride and call the scala
 vectorise them across vehicles (AVX2 / AVX-512). Blocks are spread over the cores with
 ``numba.prange``.
 
-Each vehicle's arithmetic is that of the single-vehicle kernel (:func:`quadsim.integrate.fixed.rk_step`),
-so a batch of N equals N single runs (tested).
+Each vehicle's arithmetic is that of the single-vehicle kernel (:func:`quadsim.integrate.fixed.integrate_fixed`),
+so a batch of N equals N single runs (tested): both take their stages from
+:func:`quadsim.integrate.rk.rk_step`.
 """
 
 from __future__ import annotations
@@ -20,8 +21,11 @@ import llvmlite.binding as llvm
 import numpy as np
 from numba import njit, prange
 
+from quadsim.integrate.rk import rk_stepper
+from quadsim.integrate.status import RunStatus
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN, euler_rhs, quaternion_rhs
-from quadsim.model.state import AttitudeModel
+from quadsim.model.state import (I_EULER, I_PITCH, I_Q, I_V, I_W_EULER, I_W_QUAT, NX_EULER, NX_QUAT,
+                                 QUAT_CODE)
 
 # The vehicle loops below read and write many arrays; LLVM's default budget of runtime alias
 # checks (8 pointer comparisons) makes it refuse to vectorise them ("too many memory checks
@@ -35,66 +39,50 @@ for _opt in ("-runtime-memory-check-threshold=100000", "-vectorize-memory-check-
 #: check) instead of a branch that raises, which would keep the loops scalar.
 _FLAGS = dict(cache=True, error_model="numpy")
 
+_COMPLETED = int(RunStatus.COMPLETED)
+_DIVERGED = int(RunStatus.DIVERGED)
+_SINGULAR = int(RunStatus.SINGULAR)
 BLOCK = 64  # vehicles per block: 64 x (13 states x 6 arrays) x 8 B = 40 KiB, inside L2
-_QUAT = int(AttitudeModel.QUATERNION)
 
 
 @njit(**_FLAGS)
-def _deriv_block(model: int, xs: np.ndarray, W: np.ndarray, P: np.ndarray, i0: int, nb: int,
-                 out: np.ndarray) -> None:
-    """Derivatives of ``nb`` vehicles: ``out[:, j] = f(xs[:, j])`` for vehicle ``i0 + j``."""
-    if model == _QUAT:
+def _deriv_block(ctx, stage: int, t: float, xs: np.ndarray, out: np.ndarray) -> None:
+    """Right-hand side of a block for :func:`~quadsim.integrate.rk.rk_stepper`, ``ctx = (model, W, P, i0)``:
+    ``out[:, j] = f(xs[:, j])`` for vehicle ``i0 + j`` under its constant wrench ``W[:, i0 + j]``."""
+    model, W, P, i0 = ctx
+    nb = xs.shape[1]
+    if model == QUAT_CODE:
         for j in range(nb):
             i = i0 + j
-            d = quaternion_rhs(xs[3, j], xs[4, j], xs[5, j], xs[6, j], xs[7, j], xs[8, j], xs[9, j],
-                               xs[10, j], xs[11, j], xs[12, j], W[0, i], W[1, i], W[2, i], W[3, i], P, i)
-            for k in range(13):
+            d = quaternion_rhs(xs[I_V, j], xs[I_V + 1, j], xs[I_V + 2, j], xs[I_Q, j], xs[I_Q + 1, j],
+                               xs[I_Q + 2, j], xs[I_Q + 3, j], xs[I_W_QUAT, j], xs[I_W_QUAT + 1, j],
+                               xs[I_W_QUAT + 2, j], W[0, i], W[1, i], W[2, i], W[3, i], P, i)
+            for k in range(NX_QUAT):
                 out[k, j] = d[k]
     else:
         for j in range(nb):
             i = i0 + j
-            d = euler_rhs(xs[3, j], xs[4, j], xs[5, j], xs[6, j], xs[7, j], xs[8, j], xs[9, j],
-                          xs[10, j], xs[11, j], W[0, i], W[1, i], W[2, i], W[3, i], P, i)
-            for k in range(12):
+            d = euler_rhs(xs[I_V, j], xs[I_V + 1, j], xs[I_V + 2, j], xs[I_EULER, j], xs[I_EULER + 1, j],
+                          xs[I_EULER + 2, j], xs[I_W_EULER, j], xs[I_W_EULER + 1, j], xs[I_W_EULER + 2, j],
+                          W[0, i], W[1, i], W[2, i], W[3, i], P, i)
+            for k in range(NX_EULER):
                 out[k, j] = d[k]
 
 
-@njit(**_FLAGS)
-def _axpy(x: np.ndarray, a: float, k: np.ndarray, out: np.ndarray, nb: int) -> None:
-    """``out = x + a k`` over the first ``nb`` columns."""
-    for c in range(x.shape[0]):
-        for j in range(nb):
-            out[c, j] = x[c, j] + a * k[c, j]
+_rk_step_block = rk_stepper(_deriv_block)
 
 
 @njit(**_FLAGS)
 def _block_step(stages: int, model: int, h: float, x: np.ndarray, W: np.ndarray, P: np.ndarray,
-                i0: int, nb: int, K: np.ndarray, xs: np.ndarray) -> None:
-    """One Euler or RK4 step of a block in place (same arithmetic as ``fixed.rk_step``)."""
-    nx = x.shape[0]
-    _deriv_block(model, x, W, P, i0, nb, K[0])
-    if stages == 1:
-        for c in range(nx):
-            for j in range(nb):
-                x[c, j] = x[c, j] + h * K[0, c, j]
-    else:
-        _axpy(x, 0.5 * h, K[0], xs, nb)
-        _deriv_block(model, xs, W, P, i0, nb, K[1])
-        _axpy(x, 0.5 * h, K[1], xs, nb)
-        _deriv_block(model, xs, W, P, i0, nb, K[2])
-        _axpy(x, h, K[2], xs, nb)
-        _deriv_block(model, xs, W, P, i0, nb, K[3])
-        h6 = h / 6.0
-        for c in range(nx):
-            for j in range(nb):
-                x[c, j] = x[c, j] + h6 * (K[0, c, j] + 2.0 * K[1, c, j] + 2.0 * K[2, c, j] + K[3, c, j])
-    if model == _QUAT:  # renormalize (spec section 3)
-        for j in range(nb):
-            n = math.sqrt(x[6, j] * x[6, j] + x[7, j] * x[7, j] + x[8, j] * x[8, j] + x[9, j] * x[9, j])
-            x[6, j] /= n
-            x[7, j] /= n
-            x[8, j] /= n
-            x[9, j] /= n
+                i0: int, K: np.ndarray, xs: np.ndarray) -> None:
+    """One step of a block (nx, nb) in place: :func:`~quadsim.integrate.rk.rk_stepper`'s step, then renormalize."""
+    _rk_step_block(stages, (model, W, P, i0), 0.0, h, x, K, xs, x)
+    if model == QUAT_CODE:  # renormalize (spec section 3), as rotation.normalize_quat per vehicle
+        for j in range(x.shape[1]):
+            n = math.sqrt(x[I_Q, j] * x[I_Q, j] + x[I_Q + 1, j] * x[I_Q + 1, j] + x[I_Q + 2, j] * x[I_Q + 2, j]
+                          + x[I_Q + 3, j] * x[I_Q + 3, j])
+            for k in range(I_Q, I_Q + 4):
+                x[k, j] /= n
 
 
 @njit(parallel=True, **_FLAGS)
@@ -132,16 +120,16 @@ def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np
     for b in prange(n_blocks):
         i0 = b * BLOCK
         nb = min(BLOCK, n - i0)
-        x = np.empty((nx, BLOCK))
-        last = np.empty((nx, BLOCK))
-        xs = np.empty((nx, BLOCK))
-        K = np.empty((4, nx, BLOCK))
-        alive = np.ones(BLOCK, dtype=np.bool_)
+        x = np.empty((nx, nb))
+        last = np.empty((nx, nb))
+        xs = np.empty((nx, nb))
+        K = np.empty((4, nx, nb))
+        alive = np.ones(nb, dtype=np.bool_)
         for c in range(nx):
             for j in range(nb):
                 x[c, j] = X[c, i0 + j]
         for j in range(nb):
-            status[i0 + j] = 0
+            status[i0 + j] = _COMPLETED
             stop_step[i0 + j] = n_steps
         if log_every > 0:
             for c in range(nx):
@@ -154,18 +142,18 @@ def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np
             for c in range(nx):
                 for j in range(nb):
                     last[c, j] = x[c, j]
-            _block_step(stages, model, t_grid[step + 1] - t_grid[step], x, W, P, i0, nb, K, xs)
+            _block_step(stages, model, t_grid[step + 1] - t_grid[step], x, W, P, i0, K, xs)
             for j in range(nb):  # status check, as fixed.state_check
                 if alive[j]:
                     s = 0.0
                     for c in range(nx):
                         s += x[c, j]
-                    code = 0
+                    code = _COMPLETED
                     if not math.isfinite(s):
-                        code = 1
-                    elif model != _QUAT and math.cos(x[7, j]) < EULER_COS_PITCH_MIN:
-                        code = 2
-                    if code != 0:
+                        code = _DIVERGED
+                    elif model != QUAT_CODE and math.cos(x[I_PITCH, j]) < EULER_COS_PITCH_MIN:
+                        code = _SINGULAR
+                    if code != _COMPLETED:
                         alive[j] = False
                         n_alive -= 1
                         status[i0 + j] = code

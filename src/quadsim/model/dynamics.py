@@ -17,6 +17,7 @@ rotational damping) are zero unless the vehicle sets them.
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -25,8 +26,10 @@ from quadsim.model.effects import (EP_GE, EP_GROUND, EP_GROUND_Z, EP_JR, EP_MASS
                                    EP_RR, EP_UREL, fault_factor, ground_effect_factor, ground_force_W, mass_at,
                                    motor_rate, wind_at)
 from quadsim.model.inputs import rotor_speed_and_rate
-from quadsim.model.params import PV_DAMP, PV_DRAG, PV_G, PV_J, PV_JINV, PV_MASS
+from quadsim.model.params import PV_DAMP, PV_DRAG, PV_G, PV_J, PV_JINV, PV_MASS, PV_SIZE
 from quadsim.model.rotation import rot9_from_euler, rot9_from_quat
+from quadsim.model.state import (EULER_CODE, I_EULER, I_Q, I_V, I_W_EULER, I_W_QUAT, I_Z, NX_EULER,
+                                 NX_QUAT, QUAT_CODE)
 
 #: Below this cos(pitch) the Euler kinematics are refused (spec section 2, "Singularity"); a pitch
 #: integrated past +-90 deg has cos(pitch) < 0 and is refused as well.
@@ -170,22 +173,43 @@ def euler_rhs(u, v, w, phi, theta, psi, p, q, r, T, tx, ty, tz, P, i) -> tuple:
     return dx, dy, dz, du, dv, dw, dphi, dtheta, dpsi, dp, dq, dr
 
 
+@njit(cache=True, inline="always", error_model="numpy")  # inlined: called at every stage of the fixed-step loops
+def rigid_body(model: int, x: np.ndarray, T: float, tx: float, ty: float, tz: float, P: np.ndarray,
+               xdot: np.ndarray) -> None:
+    """Array form of :func:`quaternion_rhs` / :func:`euler_rhs` (by ``model``) into ``xdot``.
+
+    ``x`` has the layout of :mod:`quadsim.model.state` (rigid-body states first); ``(T, tx, ty, tz)``
+    is the body wrench [N, N m]; ``P`` the packed parameters as one column, shape (PV_SIZE, 1)
+    (made once per run: a reshape per call cost the fixed-step loop two thirds of its speed).
+    """
+    if model == QUAT_CODE:
+        d = quaternion_rhs(x[I_V], x[I_V + 1], x[I_V + 2], x[I_Q], x[I_Q + 1], x[I_Q + 2], x[I_Q + 3],
+                           x[I_W_QUAT], x[I_W_QUAT + 1], x[I_W_QUAT + 2], T, tx, ty, tz, P, 0)
+        for k in range(NX_QUAT):
+            xdot[k] = d[k]
+    else:
+        e = euler_rhs(x[I_V], x[I_V + 1], x[I_V + 2], x[I_EULER], x[I_EULER + 1], x[I_EULER + 2],
+                      x[I_W_EULER], x[I_W_EULER + 1], x[I_W_EULER + 2], T, tx, ty, tz, P, 0)
+        for k in range(NX_EULER):
+            xdot[k] = e[k]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def body_rhs(model: int, x: np.ndarray, wrench: np.ndarray, P: np.ndarray, xdot: np.ndarray) -> None:
+    """:func:`rigid_body` for a wrench array ``(T, tau_x, tau_y, tau_z)`` (4,)."""
+    rigid_body(model, x, wrench[0], wrench[1], wrench[2], wrench[3], P, xdot)
+
+
 @njit(cache=True)
 def rhs_quaternion(x: np.ndarray, wrench: np.ndarray, pvec: np.ndarray, xdot: np.ndarray) -> None:
     """Array form of :func:`quaternion_rhs`: state ``x = [p_W, v_B, q_WB, w_B]`` (13,) -> ``xdot``."""
-    d = quaternion_rhs(x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11], x[12],
-                       wrench[0], wrench[1], wrench[2], wrench[3], pvec.reshape((pvec.shape[0], 1)), 0)
-    for k in range(13):
-        xdot[k] = d[k]
+    body_rhs(QUAT_CODE, x, wrench, pvec.reshape((pvec.shape[0], 1)), xdot)
 
 
 @njit(cache=True)
 def rhs_euler(x: np.ndarray, wrench: np.ndarray, pvec: np.ndarray, xdot: np.ndarray) -> None:
     """Array form of :func:`euler_rhs`: state ``x = [p_W, v_B, (phi, theta, psi), w_B]`` (12,) -> ``xdot``."""
-    d = euler_rhs(x[3], x[4], x[5], x[6], x[7], x[8], x[9], x[10], x[11],
-                  wrench[0], wrench[1], wrench[2], wrench[3], pvec.reshape((pvec.shape[0], 1)), 0)
-    for k in range(12):
-        xdot[k] = d[k]
+    body_rhs(EULER_CODE, x, wrench, pvec.reshape((pvec.shape[0], 1)), xdot)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -208,11 +232,11 @@ def extra_accelerations(fx, fy, fz, mx, my, mz, P, i) -> tuple:
 
 
 @njit(cache=True)
-def _set_mass(pvec: np.ndarray, dm: float, dj0: float, dj1: float, dj2: float, pv: np.ndarray) -> None:
-    """``pv`` = ``pvec`` with m - dm and J - diag(dJ) (and its inverse, by the adjugate)."""
-    for k in range(pvec.shape[0]):
-        pv[k] = pvec[k]
-    pv[PV_MASS] = pvec[PV_MASS] - dm
+def _set_mass(P: np.ndarray, dm: float, dj0: float, dj1: float, dj2: float, pv: np.ndarray) -> None:
+    """``pv`` = the parameter column ``P`` (PV_SIZE, 1) with m - dm and J - diag(dJ) (and its inverse, by the adjugate)."""
+    for k in range(P.shape[0]):
+        pv[k] = P[k, 0]
+    pv[PV_MASS] = P[PV_MASS, 0] - dm
     pv[_J0] -= dj0
     pv[_J0 + 4] -= dj1
     pv[_J0 + 8] -= dj2
@@ -226,87 +250,67 @@ def _set_mass(pvec: np.ndarray, dm: float, dj0: float, dj1: float, dj2: float, p
         pv[_JI0 + j] = inv[j] / det
 
 
+class EffectsWork(NamedTuple):
+    """Scratch arrays of :func:`effects_rhs` (one set per running vehicle)."""
+
+    pv: np.ndarray  # (PV_SIZE,) the packed parameters at t (changing mass)
+    S: np.ndarray  # (3, N) rotor speeds [rad/s], their rates [rad/s^2], rotor force factors
+
+
+def effects_work(n_rotors: int) -> EffectsWork:
+    """Fresh :class:`EffectsWork` for a plant of ``n_rotors`` rotors."""
+    return EffectsWork(np.empty(PV_SIZE), np.empty((3, n_rotors)))
+
+
 @njit(cache=True)
-def effects_rhs(model: int, t: float, x: np.ndarray, cmd_times: np.ndarray, cmd_values: np.ndarray, cmd_kind: int,
-                rot: tuple, pvec: np.ndarray, fx: tuple, pv: np.ndarray, S: np.ndarray, xdot: np.ndarray) -> None:
-    r"""Right-hand side of the plant with the optional effects (docs/physics.md), into ``xdot``.
+def rotor_speeds(t: float, x: np.ndarray, nb: int, command, EP: np.ndarray, k_F: np.ndarray, S: np.ndarray,
+                 xdot: np.ndarray) -> None:
+    r"""Rotor speeds ``S[0]`` [rad/s] and their rates ``S[1]`` [rad/s^2] at ``t`` (docs/physics.md 1-2).
 
-    State: the rigid-body states of ``model`` (13 quaternion / 12 Euler, :mod:`quadsim.model.state`),
-    then, with motor dynamics on, one rotor speed [rad/s] per rotor. In order:
-
-    1. rotor speeds: the motor states (:func:`~quadsim.model.effects.motor_rate` for their
-       derivatives), else the command table at ``t`` (its slope for :math:`\dot\omega`);
-    2. rotor forces :math:`(\mathbf F_B,\boldsymbol\tau_B)=E\,(e_i\,g_i\,\omega_i^2)` with the full
-       effectiveness :math:`E` (tilted rotors), fault efficiency :math:`e_i(t)` and ground effect
-       :math:`g_i(h_i)`; :math:`T=-F_z`, the lateral :math:`F_x, F_y` join :math:`\mathbf f_e`;
-    3. mass and inertia :math:`m(t)`, :math:`J(t)` (spec 5.2), in a copy ``pv`` of ``pvec``;
-    4. air-relative velocity :math:`\mathbf v_a=\mathbf v_B-R^T\mathbf w_W(t)`; extra forces
-       :math:`\mathbf f_e`: wind correction of the linear drag :math:`+R^TD_t\mathbf w_W` (so the
-       spec 5.1 drag acts on :math:`\mathbf v_a`), quadratic drag :math:`-c_k|\mathbf v_a|v_{a,k}`,
-       rotor drag :math:`-K_k(\sum_i\omega_i)v_{a,k}`, ground contact :math:`R^T\mathbf F_{g,W}`, mass flow
-       (:math:`\dot m\,\mathbf u_{rel}`, or :math:`-\dot m\,\mathbf v_B` for ``paper000``);
-    5. extra torques :math:`\boldsymbol\tau_e`: rotor gyroscopic and acceleration torques
-       :math:`J_r\Omega_r(q,-p,0)^T+J_r\dot\Omega_r\mathbf e_3`, :math:`\Omega_r=\sum_is_i\omega_i`
-       (spec 5.4), and :math:`-\dot J\boldsymbol\omega` for ``paper000``;
-    6. :func:`quaternion_rhs` / :func:`euler_rhs` with :math:`(T,\boldsymbol\tau+\boldsymbol\tau_e)`
-       and ``pv``, plus :func:`extra_accelerations` of :math:`\mathbf f_e`.
-
-    Parameters
-    ----------
-    model : int
-        :class:`~quadsim.model.state.AttitudeModel` code.
-    t : float
-        Time [s].
-    x : ndarray, shape (nx [+ N],)
-        State.
-    cmd_times, cmd_values, cmd_kind
-        Rotor command table (:mod:`quadsim.model.inputs`): the motor command with motor dynamics,
-        else the rotor speeds themselves.
-    rot : tuple
-        (k_F (N,), spin (N,), E (6, N) effectiveness, p_BRi_B (N, 3)) of the plant's rotors.
-    pvec : ndarray, shape (PV_SIZE,)
-        Packed vehicle parameters (initial mass and inertia).
-    fx : tuple
-        :meth:`quadsim.model.effects.Effects.arrays`.
-    pv : ndarray, shape (PV_SIZE,)
-        Scratch for the parameters at ``t``.
-    S : ndarray, shape (3, N)
-        Scratch.
-    xdot : ndarray, like ``x``
-        Output.
+    With motor dynamics (spec 5.3) the speeds are the motor states ``x[nb:]``; their derivatives
+    :math:`\dot\omega_i` (:func:`~quadsim.model.effects.motor_rate` toward the command table at ``t``)
+    go to ``S[1]`` and ``xdot[nb:]``. Otherwise the speeds are the command table itself and the
+    rates its slope (:func:`~quadsim.model.inputs.rotor_speed_and_rate`).
     """
-    EP, WIND_EV, TURB, DROPS, FAULTS = fx
-    k_F, spin, E, p_B = rot
-    quat = model == 0
-    nx = 13 if quat else 12
-    n = k_F.shape[0]
-    rotor_speed_and_rate(t, cmd_times, cmd_values, cmd_kind, k_F, S[0], S[1])
-    motors = EP[EP_MOTOR] > 0.0
-    if motors:
-        for i in range(n):
+    rotor_speed_and_rate(t, command.times, command.values, command.kind, k_F, S[0], S[1])
+    if EP[EP_MOTOR] > 0.0:
+        for i in range(k_F.shape[0]):
             wc = S[0, i]
-            S[0, i] = x[nx + i]
-            S[1, i] = motor_rate(x[nx + i], wc, EP)
-            xdot[nx + i] = S[1, i]
-    u, v, w = x[3], x[4], x[5]
-    if quat:
-        R = rot9_from_quat(x[6], x[7], x[8], x[9])
-        p, q, r = x[10], x[11], x[12]
-    else:
-        R = rot9_from_euler(x[6], x[7], x[8])
-        p, q, r = x[9], x[10], x[11]
-    z = x[2]
-    ground = EP[EP_GROUND] > 0.0
-    ge = ground and EP[EP_GE] > 0.0
+            S[0, i] = x[nb + i]
+            S[1, i] = motor_rate(x[nb + i], wc, EP)
+            xdot[nb + i] = S[1, i]
+
+
+@njit(cache=True)
+def rotor_sums(spin: np.ndarray, S: np.ndarray) -> tuple:
+    r""":math:`\sum_i\omega_i` (rotor drag), :math:`\Omega_r=\sum_i s_i\omega_i` and :math:`\dot\Omega_r` (spec 5.4)."""
     w_sum = 0.0
     omega_r = 0.0
     omega_r_dot = 0.0
+    for i in range(spin.shape[0]):
+        w_sum += S[0, i]
+        omega_r += spin[i] * S[0, i]
+        omega_r_dot += spin[i] * S[1, i]
+    return w_sum, omega_r, omega_r_dot
+
+
+@njit(cache=True)
+def rotor_wrench(t: float, z: float, R: tuple, rotors, fx, S: np.ndarray) -> tuple:
+    r"""Rotor forces and torques :math:`(\mathbf F_B,\boldsymbol\tau_B)=E\,(e_i\,g_i\,\omega_i^2)` (docs/physics.md 5, 7).
+
+    :math:`E` is the full effectiveness (tilted rotors, spec section 4), :math:`e_i(t)` the fault
+    efficiency (:func:`~quadsim.model.effects.fault_factor`), :math:`g_i(h_i)` the ground effect
+    at the rotor's height above the plane, :math:`h_i=z_g-(z+(R\mathbf r_i)_z)`
+    (:func:`~quadsim.model.effects.ground_effect_factor`, when on). The factors
+    :math:`e_i g_i\omega_i^2` are left in ``S[2]``. Returns (F_x, F_y, F_z [N], tau_x, tau_y, tau_z [N m]).
+    """
+    EP = fx.EP
+    E, p_B = rotors.E, rotors.p_B
+    ge = EP[EP_GROUND] > 0.0 and EP[EP_GE] > 0.0
+    n = E.shape[1]
     for i in range(n):
         wi = S[0, i]
-        w_sum += wi
-        omega_r += spin[i] * wi
-        omega_r_dot += spin[i] * S[1, i]
-        f = fault_factor(t, FAULTS, i) * wi * wi
+        f = fault_factor(t, fx.FAULTS, i) * wi * wi
         if ge:  # rotor height above the plane: z_g - (z + (R r_i)_z)
             zr = z + R[6] * p_B[i, 0] + R[7] * p_B[i, 1] + R[8] * p_B[i, 2]
             f *= ground_effect_factor(EP[EP_GROUND_Z] - zr, EP[EP_RR])
@@ -319,26 +323,47 @@ def effects_rhs(model: int, t: float, x: np.ndarray, cmd_times: np.ndarray, cmd_
         M0 += E[3, i] * S[2, i]
         M1 += E[4, i] * S[2, i]
         M2 += E[5, i] * S[2, i]
-    T = -F2
-    # mass and inertia at t (spec 5.2)
-    mass_model = int(EP[EP_MASS])
-    P2 = pvec.reshape((pvec.shape[0], 1))
+    return F0, F1, F2, M0, M1, M2
+
+
+@njit(cache=True)
+def mass_now(t: float, P: np.ndarray, fx, pv: np.ndarray):
+    r"""Mass and inertia at ``t`` (spec 5.2, docs/physics.md 6): the parameter column and the rates.
+
+    With a mass model (``EP_MASS`` > 0) the shed mass and inertia of
+    :func:`~quadsim.model.effects.mass_at` are taken off ``P`` into ``pv`` (its inverse inertia by
+    the adjugate). Returns (parameter column (PV_SIZE, 1), mass model code, :math:`\dot m` [kg/s],
+    :math:`\dot J_{x,y,z}` [kg m^2/s]).
+    """
+    mass_model = int(fx.EP[EP_MASS])
+    P2 = P
     m_dot = jd0 = jd1 = jd2 = 0.0
     if mass_model > 0:
-        dm, dj0, dj1, dj2, m_dot, jd0, jd1, jd2 = mass_at(t, EP, DROPS)
-        _set_mass(pvec, dm, dj0, dj1, dj2, pv)
+        dm, dj0, dj1, dj2, m_dot, jd0, jd1, jd2 = mass_at(t, fx.EP, fx.DROPS)
+        _set_mass(P, dm, dj0, dj1, dj2, pv)
         P2 = pv.reshape((pv.shape[0], 1))
-    # wind and air-relative velocity (body axes): v_a = v_B - R^T w_W
-    ww0, ww1, ww2 = wind_at(t, EP, WIND_EV, TURB)
+    return P2, mass_model, m_dot, jd0, jd1, jd2
+
+
+@njit(cache=True)
+def aero_forces(fe0: float, fe1: float, fe2: float, t: float, R: tuple, u: float, v: float, w: float,
+                P: np.ndarray, fx, w_sum: float) -> tuple:
+    r"""Add the air forces to the body force :math:`\mathbf f_e` (docs/physics.md 3-4); returns it.
+
+    Air-relative velocity :math:`\mathbf v_a=\mathbf v_B-R^T\mathbf w_W(t)`
+    (:func:`~quadsim.model.effects.wind_at`). Terms: the wind correction :math:`+R^TD_t\mathbf w_W`
+    of the linear drag (so spec 5.1's :math:`-R^TD_tR\mathbf v_B` acts on :math:`\mathbf v_a`),
+    quadratic drag :math:`-c_k|\mathbf v_a|v_{a,k}`, rotor drag :math:`-K_k(\sum_i\omega_i)v_{a,k}`
+    (Foerster 2015).
+    """
+    EP = fx.EP
+    ww0, ww1, ww2 = wind_at(t, EP, fx.WIND_EV, fx.TURB)
     wb0 = R[0] * ww0 + R[3] * ww1 + R[6] * ww2
     wb1 = R[1] * ww0 + R[4] * ww1 + R[7] * ww2
     wb2 = R[2] * ww0 + R[5] * ww1 + R[8] * ww2
     va0, va1, va2 = u - wb0, v - wb1, w - wb2
-    # extra body forces f_e
-    fe0, fe1 = F0, F1  # lateral rotor force (tilted rotors)
-    fe2 = 0.0
     # linear drag on the air-relative velocity: the base adds -R^T D_t R v_B, so add R^T D_t w_W
-    d0, d1, d2 = pvec[_D0] * ww0, pvec[_D0 + 1] * ww1, pvec[_D0 + 2] * ww2
+    d0, d1, d2 = P[_D0, 0] * ww0, P[_D0 + 1, 0] * ww1, P[_D0 + 2, 0] * ww2
     fe0 += R[0] * d0 + R[3] * d1 + R[6] * d2
     fe1 += R[1] * d0 + R[4] * d1 + R[7] * d2
     fe2 += R[2] * d0 + R[5] * d1 + R[8] * d2
@@ -351,42 +376,120 @@ def effects_rhs(model: int, t: float, x: np.ndarray, cmd_times: np.ndarray, cmd_
     fe0 -= EP[EP_RDRAG.start] * w_sum * va0  # rotor drag -K (sum omega) v_a (Foerster 2015)
     fe1 -= EP[EP_RDRAG.start + 1] * w_sum * va1
     fe2 -= EP[EP_RDRAG.start + 2] * w_sum * va2
-    if ground:  # contact force, world -> body
-        vW0 = R[0] * u + R[1] * v + R[2] * w
-        vW1 = R[3] * u + R[4] * v + R[5] * w
-        vW2 = R[6] * u + R[7] * v + R[8] * w
-        g0, g1, g2 = ground_force_W(z, vW0, vW1, vW2, EP)
-        fe0 += R[0] * g0 + R[3] * g1 + R[6] * g2
-        fe1 += R[1] * g0 + R[4] * g1 + R[7] * g2
-        fe2 += R[2] * g0 + R[5] * g1 + R[8] * g2
-    te0, te1, te2 = M0, M1, M2
-    jr = EP[EP_JR]
-    if jr > 0.0:  # rotor gyroscopic and acceleration torques (spec 5.4)
-        te0 += jr * omega_r * q
-        te1 -= jr * omega_r * p
-        te2 += jr * omega_r_dot
+    return fe0, fe1, fe2
+
+
+@njit(cache=True)
+def ground_contact(fe0: float, fe1: float, fe2: float, z: float, R: tuple, u: float, v: float, w: float,
+                   EP: np.ndarray) -> tuple:
+    r"""Add the ground plane's contact force :math:`R^T\mathbf F_{g,W}` to :math:`\mathbf f_e` (docs/physics.md 5)."""
+    vW0 = R[0] * u + R[1] * v + R[2] * w
+    vW1 = R[3] * u + R[4] * v + R[5] * w
+    vW2 = R[6] * u + R[7] * v + R[8] * w
+    g0, g1, g2 = ground_force_W(z, vW0, vW1, vW2, EP)
+    fe0 += R[0] * g0 + R[3] * g1 + R[6] * g2
+    fe1 += R[1] * g0 + R[4] * g1 + R[7] * g2
+    fe2 += R[2] * g0 + R[5] * g1 + R[8] * g2
+    return fe0, fe1, fe2
+
+
+@njit(cache=True)
+def mass_flow_terms(fe: tuple, te: tuple, mass_model: int, m_dot: float, jd: tuple, v_B: tuple, w_B: tuple,
+                    EP: np.ndarray) -> tuple:
+    r"""Add the mass-flow terms of spec 5.2 to :math:`(\mathbf f_e,\boldsymbol\tau_e)`; returns both.
+
+    Default model (code 1): ejection with relative velocity :math:`\mathbf u_{rel}`,
+    :math:`\mathbf f_e \mathrel{+}= \dot m\,\mathbf u_{rel}`. ``paper000`` (code 2, P000 eqs. 7-8):
+    :math:`\mathbf f_e \mathrel{-}= \dot m\,\mathbf v_B`, :math:`\boldsymbol\tau_e \mathrel{-}= \dot J\boldsymbol\omega`.
+    """
+    fe0, fe1, fe2 = fe
+    te0, te1, te2 = te
     if mass_model == 1:  # ejection with relative velocity u_rel: + m_dot u_rel (spec 5.2)
         fe0 += m_dot * EP[EP_UREL.start]
         fe1 += m_dot * EP[EP_UREL.start + 1]
         fe2 += m_dot * EP[EP_UREL.start + 2]
     elif mass_model == 2:  # paper000: v dot += -(m_dot/m) v, w dot += -J^-1 J_dot w (P000 eqs. 7-8)
-        fe0 -= m_dot * u
-        fe1 -= m_dot * v
-        fe2 -= m_dot * w
-        te0 -= jd0 * p
-        te1 -= jd1 * q
-        te2 -= jd2 * r
+        fe0 -= m_dot * v_B[0]
+        fe1 -= m_dot * v_B[1]
+        fe2 -= m_dot * v_B[2]
+        te0 -= jd[0] * w_B[0]
+        te1 -= jd[1] * w_B[1]
+        te2 -= jd[2] * w_B[2]
+    return (fe0, fe1, fe2), (te0, te1, te2)
+
+
+@njit(cache=True)
+def effects_rhs(t: float, x: np.ndarray, command, plant, work, xdot: np.ndarray) -> None:
+    r"""Right-hand side of the plant with the optional effects (docs/physics.md), into ``xdot``.
+
+    State: the rigid-body states of the plant's form (13 quaternion / 12 Euler,
+    :mod:`quadsim.model.state`), then, with motor dynamics on, one rotor speed [rad/s] per rotor.
+    The effects enter the one set of equations of motion only as the spec's extra force
+    :math:`\mathbf f_e` and torque :math:`\boldsymbol\tau_e` (spec section 2) and, for changing
+    mass, as :math:`m(t)`, :math:`J(t)`. In order:
+
+    1. :func:`rotor_speeds`: motor states or the command table, and their rates;
+    2. :func:`rotor_wrench`: :math:`(\mathbf F_B,\boldsymbol\tau_B)` with faults and ground effect;
+       :math:`T=-F_z`, the lateral :math:`F_x, F_y` start :math:`\mathbf f_e`, :math:`\boldsymbol\tau_B`
+       starts :math:`\boldsymbol\tau+\boldsymbol\tau_e`;
+    3. :func:`mass_now`: :math:`m(t)`, :math:`J(t)` (spec 5.2);
+    4. :func:`aero_forces` (wind, drag) and :func:`ground_contact` into :math:`\mathbf f_e`;
+    5. the rotor gyroscopic and acceleration torques :math:`J_r\Omega_r(q,-p,0)^T+J_r\dot\Omega_r\mathbf e_3`
+       (spec 5.4) and :func:`mass_flow_terms`;
+    6. the rigid-body core :func:`rigid_body` with :math:`(T,\boldsymbol\tau_B+\boldsymbol\tau_e)`, plus
+       :func:`extra_accelerations` of :math:`\mathbf f_e`.
+
+    Parameters
+    ----------
+    t : float
+        Time [s].
+    x : ndarray, shape (nx [+ N],)
+        State.
+    command : quadsim.model.plant.Command
+        Rotor command table: the motor command with motor dynamics, else the rotor speeds themselves.
+    plant : quadsim.model.plant.EffectsPlant
+        Plant (initial mass and inertia in its parameter column), rotors and packed effects.
+    work : EffectsWork
+        Scratch.
+    xdot : ndarray, like ``x``
+        Output.
+    """
+    model = plant.plant.model
+    P = plant.plant.P
+    EP = plant.fx.EP
+    quat = model == QUAT_CODE
+    nb = NX_QUAT if quat else NX_EULER
+    S = work.S
+    rotor_speeds(t, x, nb, command, EP, plant.rotors.k_F, S, xdot)  # 1.
+    u, v, w = x[I_V], x[I_V + 1], x[I_V + 2]
     if quat:
-        d = quaternion_rhs(u, v, w, x[6], x[7], x[8], x[9], p, q, r, T, te0, te1, te2, P2, 0)
-        for k in range(13):
-            xdot[k] = d[k]
-        o = 3
+        R = rot9_from_quat(x[I_Q], x[I_Q + 1], x[I_Q + 2], x[I_Q + 3])
+        p, q, r = x[I_W_QUAT], x[I_W_QUAT + 1], x[I_W_QUAT + 2]
     else:
-        d12 = euler_rhs(u, v, w, x[6], x[7], x[8], p, q, r, T, te0, te1, te2, P2, 0)
-        for k in range(12):
-            xdot[k] = d12[k]
-        o = 3
+        R = rot9_from_euler(x[I_EULER], x[I_EULER + 1], x[I_EULER + 2])
+        p, q, r = x[I_W_EULER], x[I_W_EULER + 1], x[I_W_EULER + 2]
+    z = x[I_Z]
+    w_sum, omega_r, omega_r_dot = rotor_sums(plant.rotors.spin, S)
+    F0, F1, F2, M0, M1, M2 = rotor_wrench(t, z, R, plant.rotors, plant.fx, S)  # 2.
+    T = -F2
+    P2, mass_model, m_dot, jd0, jd1, jd2 = mass_now(t, P, plant.fx, work.pv)  # 3.
+    fe0, fe1, fe2 = aero_forces(F0, F1, 0.0, t, R, u, v, w, P, plant.fx, w_sum)  # 4.
+    if EP[EP_GROUND] > 0.0:
+        fe0, fe1, fe2 = ground_contact(fe0, fe1, fe2, z, R, u, v, w, EP)
+    # ---- ROTOR AERODYNAMICS (blade flapping, induced drag): quadsim.model.rotor_aero adds its body
+    # force to (fe0, fe1, fe2) and its moment to (te0, te1, te2) right here (after the air and
+    # contact forces, before the gyroscopic torques), reading its own EP_* entries appended to the
+    # EP layout of quadsim.model.effects; off (EP entries zero) it must add nothing.
+    te0, te1, te2 = M0, M1, M2
+    jr = EP[EP_JR]
+    if jr > 0.0:  # 5. rotor gyroscopic and acceleration torques (spec 5.4)
+        te0 += jr * omega_r * q
+        te1 -= jr * omega_r * p
+        te2 += jr * omega_r_dot
+    (fe0, fe1, fe2), (te0, te1, te2) = mass_flow_terms((fe0, fe1, fe2), (te0, te1, te2), mass_model, m_dot,
+                                                       (jd0, jd1, jd2), (u, v, w), (p, q, r), EP)
+    rigid_body(model, x, T, te0, te1, te2, P2, xdot)  # 6.
     a = extra_accelerations(fe0, fe1, fe2, 0.0, 0.0, 0.0, P2, 0)
-    xdot[o] += a[0]
-    xdot[o + 1] += a[1]
-    xdot[o + 2] += a[2]
+    xdot[I_V] += a[0]
+    xdot[I_V + 1] += a[1]
+    xdot[I_V + 2] += a[2]

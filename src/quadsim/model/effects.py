@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit
@@ -209,6 +210,16 @@ def ground_force_W(z: float, vx: float, vy: float, vz: float, EP: np.ndarray) ->
     return -f * vx, -f * vy, -n
 
 
+class EffectsArrays(NamedTuple):
+    """The packed effects as the compiled kernels read them (:meth:`Effects.arrays`)."""
+
+    EP: np.ndarray  # (EP_SIZE,) parameters, layout EP_* above
+    WIND_EV: np.ndarray  # (K, 6) wind events [kind, t0, duration, ax, ay, az]
+    TURB: np.ndarray  # (M, 3) sampled turbulence, world NED [m/s]
+    DROPS: np.ndarray  # (K, 5) payload drops [time, dm, dJx, dJy, dJz]
+    FAULTS: np.ndarray  # (K, 3) rotor faults [time, rotor (0-based), efficiency]
+
+
 @dataclass(frozen=True, kw_only=True)
 class Effects:
     """The optional effects of one run in packed form (NED/FRD, SI); :meth:`off` turns all off.
@@ -232,9 +243,9 @@ class Effects:
         """True if the rotor speeds are states (first-order motor dynamics)."""
         return bool(self.EP[EP_MOTOR] > 0)
 
-    def arrays(self) -> tuple:
-        """The tuple passed to the compiled kernels: (EP, WIND_EV, TURB, DROPS, FAULTS)."""
-        return (self.EP, self.WIND_EV, self.TURB, self.DROPS, self.FAULTS)
+    def arrays(self) -> EffectsArrays:
+        """The kernel input of these effects: :class:`EffectsArrays` (EP, WIND_EV, TURB, DROPS, FAULTS)."""
+        return EffectsArrays(self.EP, self.WIND_EV, self.TURB, self.DROPS, self.FAULTS)
 
     @staticmethod
     def off() -> Effects:

@@ -118,6 +118,23 @@ def quat_multiply(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def perturb_quat(q: np.ndarray, rv: np.ndarray, ang: float, out: np.ndarray) -> None:
+    r"""Attitude ``q`` turned by the small body rotation vector ``rv`` [rad]: ``out`` = :math:`q\otimes\delta q`.
+
+    :math:`\delta q=(\cos\tfrac{\alpha}{2},\ \sin\tfrac{\alpha}{2}\,\mathbf r/\alpha)` with
+    :math:`\alpha=|\mathbf r|` = ``ang``, passed in by the caller (the compiled closed loop and the
+    NumPy sensor path compute the norm their own way, equal to the last bit only most of the time);
+    :math:`\delta q=(1, 0, 0, 0)` for ``ang`` 0. ``out`` must not alias ``q``.
+    """
+    if ang > 0.0:
+        f = math.sin(0.5 * ang) / ang
+        dq = (math.cos(0.5 * ang), f * rv[0], f * rv[1], f * rv[2])
+    else:
+        dq = (math.cos(0.5 * ang), 0.0, 0.0, 0.0)
+    quat_multiply(q, dq, out)
+
+
+@njit(cache=True)
 def normalize_quat(q: np.ndarray) -> None:
     """Scale ``q`` to unit norm in place (the post-step projection of spec section 3)."""
     n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])

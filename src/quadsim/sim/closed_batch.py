@@ -1,7 +1,7 @@
 """Batched closed-loop flight: N vehicles, each its own plant, controller gains, reference and
 initial state, parallel over cores (``numba.prange``), the single-vehicle kernel per vehicle.
 
-Every vehicle runs :func:`quadsim.sim.closedloop.fly_closed_kernel`, the same compiled code as a
+Every vehicle runs :func:`quadsim.sim.closedloop.fly_closed_kernel` (the papers' plant), the same compiled code as a
 single closed-loop run, so a batch of N gives the same numbers as N single runs (tested). The
 batch keeps the final state and the tracking figures of each vehicle (RMS and max position error,
 max tilt) computed from its log, which lives only while that vehicle flies: memory per vehicle
@@ -13,44 +13,65 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
 
+from quadsim.control.allocation import AllocationInputs
+from quadsim.control.base import ControllerInputs
+from quadsim.integrate.rk import kernel_stages
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.io.errors import ScenarioError
 from quadsim.io.scenario import Scenario
 from quadsim.model.frames import Frame
-from quadsim.sim.closedloop import fly_closed_kernel
+from quadsim.model.plant import Plant
+from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, QUAT_CODE
+from quadsim.sim.closedloop import ClosedLoopLog, MocapFeed, Timing, fly_closed_kernel
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.result import column_names
+from quadsim.traj.reference import ReferenceInputs
 
 #: Per-vehicle figures of :func:`fly_closed_batch`, in column order of ``FIG``.
 BATCH_METRICS = ("rms_position_error", "max_position_error", "max_tilt_deg")
 
 
-@njit(cache=True, parallel=True)
-def fly_closed_batch(model, a, b, c, t_grid, n_sub, X0, PV, MIX, ctrl_kind, GAINS, ref_kind, REFP, alloc_scheme,
-                     PALLOC, W2MIN, W2MAX, CS0, XF, OMF, status, last, FIG):
-    """Fly N vehicles closed loop; row i of every array is vehicle i.
+class BatchOutputs(NamedTuple):
+    """What :func:`fly_closed_batch` keeps per vehicle (row i: vehicle i)."""
 
-    Outputs: ``XF`` (N, nx) final states, ``OMF`` (N, n_rot) last rotor speeds, ``status``,
-    ``last`` (N,) status code and last valid row, ``FIG`` (N, 3): RMS and max position error [m]
-    and max tilt [deg] over the valid rows.
+    XF: np.ndarray  # (N, nx) final states
+    OMF: np.ndarray  # (N, n_rot) last rotor speeds [rad/s]
+    status: np.ndarray  # (N,) RunStatus codes
+    last: np.ndarray  # (N,) last valid rows
+    FIG: np.ndarray  # (N, 3) BATCH_METRICS: RMS and max position error [m], max tilt [deg]
+
+
+@njit(cache=True, parallel=True)
+def fly_closed_batch(plants, X0, timing, ctrls, refs, allocs, out) -> None:
+    """Fly N vehicles closed loop with :func:`~quadsim.sim.closedloop.fly_closed_kernel`.
+
+    ``plants`` (:class:`~quadsim.model.plant.Plant` with ``P`` (N, PV_SIZE) and ``mixer``
+    (N, 4, n_rot)), ``ctrls``, ``refs``, ``allocs`` are the single-vehicle inputs with every array
+    stacked over the vehicles (row i: vehicle i); ``X0`` (N, nx) initial states; ``timing`` shared.
+    Fills ``out`` (:class:`BatchOutputs`) over each vehicle's valid rows.
     """
+    XF, OMF, status, last, FIG = out
     n_veh = X0.shape[0]
     nx = X0.shape[1]
-    n = t_grid.shape[0] - 1
-    n_rot = PALLOC.shape[1]
+    n = timing.t_grid.shape[0] - 1
+    n_rot = allocs.P.shape[1]
+    PV = plants.P
     for i in prange(n_veh):
-        X = np.empty((n + 1, nx))
-        REF = np.empty((n + 1, 4))
-        OMEGA = np.empty((n + 1, n_rot))
-        SAT = np.empty(n + 1)
-        cs = CS0[i].copy()
-        code, l = fly_closed_kernel(model, a, b, c, t_grid, n_sub, X0[i], PV[i], MIX[i], ctrl_kind, GAINS[i],
-                                    ref_kind, REFP[i], alloc_scheme, PALLOC[i], W2MIN[i], W2MAX[i], cs, X, REF,
-                                    OMEGA, SAT)
+        log = ClosedLoopLog(np.empty((n + 1, nx)), np.empty((n + 1, 4)), np.empty((n + 1, n_rot)), np.empty(n + 1),
+                            np.empty((0, n_rot)))
+        X, REF, OMEGA = log.X, log.REF, log.OMEGA
+        for k in range(nx):
+            X[0, k] = X0[i, k]
+        plant = Plant(plants.model, PV[i].reshape((PV.shape[1], 1)), plants.mixer[i])
+        ctrl = ControllerInputs(ctrls.kind, ctrls.gains[i], ctrls.state[i].copy())
+        code, l = fly_closed_kernel(plant, timing, ctrl, ReferenceInputs(refs.kind, refs.params[i]),
+                                    AllocationInputs(allocs.scheme, allocs.P[i], allocs.w2_min[i], allocs.w2_max[i]),
+                                    MocapFeed(np.zeros((0, 6)), 1), log)
         status[i] = code
         last[i] = l
         for k in range(nx):
@@ -63,14 +84,14 @@ def fly_closed_batch(model, a, b, c, t_grid, n_sub, X0, PV, MIX, ctrl_kind, GAIN
         for r in range(l + 1):
             e2 = 0.0
             for k in range(3):
-                d = X[r, k] - REF[r, k]
+                d = X[r, I_P + k] - REF[r, k]
                 e2 += d * d
             sq += e2
             emax = max(emax, math.sqrt(e2))
-            if model == 0:  # tilt from the quaternion: R33 = q0^2 - q1^2 - q2^2 + q3^2
-                r33 = X[r, 6] ** 2 - X[r, 7] ** 2 - X[r, 8] ** 2 + X[r, 9] ** 2
+            if plants.model == QUAT_CODE:  # tilt from the quaternion: R33 = q0^2 - q1^2 - q2^2 + q3^2
+                r33 = X[r, I_Q] ** 2 - X[r, I_Q + 1] ** 2 - X[r, I_Q + 2] ** 2 + X[r, I_Q + 3] ** 2
             else:
-                r33 = math.cos(X[r, 6]) * math.cos(X[r, 7])
+                r33 = math.cos(X[r, I_EULER]) * math.cos(X[r, I_PITCH])
             tilt = max(tilt, math.degrees(math.acos(min(1.0, max(-1.0, r33)))))
         FIG[i, 0] = math.sqrt(sq / (l + 1))
         FIG[i, 1] = emax
@@ -113,16 +134,15 @@ def pack_setups(setups: Sequence) -> dict[str, np.ndarray]:
 def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: str = "rk4"):
     """Run :func:`fly_closed_batch` on packed arrays; returns (XF, OMF, status, last, FIG)."""
     model, ctrl_kind, ref_kind, alloc, n_sub = arrays["kinds"]
-    tab = FIXED_STEP[integrator]
     n, nx = arrays["X0"].shape
     n_rot = arrays["PALLOC"].shape[1]
-    XF, OMF = np.empty((n, nx)), np.empty((n, n_rot))
-    status, last = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
-    FIG = np.empty((n, len(BATCH_METRICS)))
-    fly_closed_batch(model, tab.a, tab.b, tab.c, t_grid, n_sub, arrays["X0"], arrays["PV"], arrays["MIX"], ctrl_kind,
-                     arrays["GAINS"], ref_kind, arrays["REFP"], alloc, arrays["PALLOC"], arrays["W2MIN"],
-                     arrays["W2MAX"], arrays["CS0"], XF, OMF, status, last, FIG)
-    return XF, OMF, status, last, FIG
+    out = BatchOutputs(np.empty((n, nx)), np.empty((n, n_rot)), np.empty(n, dtype=np.int64),
+                       np.empty(n, dtype=np.int64), np.empty((n, len(BATCH_METRICS))))
+    fly_closed_batch(Plant(model, arrays["PV"], arrays["MIX"]), arrays["X0"],
+                     Timing(kernel_stages(FIXED_STEP[integrator]), t_grid, n_sub),
+                     ControllerInputs(ctrl_kind, arrays["GAINS"], arrays["CS0"]), ReferenceInputs(ref_kind, arrays["REFP"]),
+                     AllocationInputs(alloc, arrays["PALLOC"], arrays["W2MIN"], arrays["W2MAX"]), out)
+    return out
 
 
 def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:

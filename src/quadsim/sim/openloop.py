@@ -8,12 +8,14 @@ import numpy as np
 
 from quadsim.integrate.adaptive import ADAPTIVE_METHODS, integrate_adaptive
 from quadsim.integrate.fixed import integrate_effects, integrate_fixed
+from quadsim.integrate.rk import kernel_stages
 from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN
 from quadsim.model.effects import Effects
 from quadsim.model.inputs import RotorCommand, rotor_speed_and_rate
 from quadsim.model.params import VehicleParams
+from quadsim.model.plant import command_inputs, effects_plant_inputs, plant_inputs
 from quadsim.model.state import AttitudeModel
 
 INTEGRATORS = tuple(FIXED_STEP) + ADAPTIVE_METHODS
@@ -59,16 +61,14 @@ def simulate_open_loop(
     """
     if effects is not None and effects.on:
         return _simulate_effects(params, x0, model, command, t_grid, integrator, rtol, atol, progress, effects)
-    rot = params.rotors
-    args = (command.times, command.values, int(command.kind), rot.k_F, rot.mixer, params.pvec)
+    plant, k_F, cmd = plant_inputs(params, model), params.rotors.k_F, command_inputs(command)
     if integrator in ADAPTIVE_METHODS:
-        return integrate_adaptive(model, integrator, t_grid, x0, *args[:3], rot.k_F, rot.mixer,
-                                  params.pvec, rtol, atol, progress)
-    tab = FIXED_STEP[integrator]
+        return integrate_adaptive(integrator, plant, k_F, cmd, t_grid, x0, rtol, atol, progress)
+    stages = kernel_stages(FIXED_STEP[integrator])
     n = len(t_grid) - 1
     X = np.empty((n + 1, len(x0)))
     X[0] = x0
-    return run_in_chunks(lambda i, stop: integrate_fixed(int(model), tab.a, tab.b, tab.c, t_grid, X, i, stop, *args),
+    return run_in_chunks(lambda i, stop: integrate_fixed(stages, plant, k_F, cmd, t_grid, X, i, stop),
                          X, t_grid, progress)
 
 
@@ -108,33 +108,25 @@ def motor_initial_state(params: VehicleParams, command: RotorCommand, effects: E
     return np.clip(w, effects.EP[EP_W_MIN], effects.EP[EP_W_MAX])
 
 
-def plant_rot(params: VehicleParams) -> tuple:
-    """The rotor tuple of :func:`~quadsim.model.dynamics.effects_rhs`: (k_F, spin, E, p_BRi_B)."""
-    r = params.rotors
-    return (r.k_F, r.spin, np.ascontiguousarray(r.effectiveness), np.ascontiguousarray(r.p_BRi_B))
-
-
 def _simulate_effects(params, x0, model, command, t_grid, integrator, rtol, atol, progress, effects):
-    from quadsim.model.dynamics import effects_rhs
+    from quadsim.model.dynamics import effects_rhs, effects_work
 
     if effects.motor_states:
         x0 = np.concatenate([x0, motor_initial_state(params, command, effects)])
-    rot = plant_rot(params)
-    fx = effects.arrays()
-    cmd = (command.times, command.values, int(command.kind))
+    plant = effects_plant_inputs(params, model, effects)
+    cmd = command_inputs(command)
+    work = effects_work(params.rotors.n)
     if integrator in ADAPTIVE_METHODS:
         from scipy.integrate import solve_ivp
 
         from quadsim.integrate.adaptive import QUAT_STABILIZATION
         from quadsim.model.state import Q_WB
 
-        pv = np.empty(params.pvec.shape[0])
-        S = np.empty((3, params.rotors.n))
         quat = model is AttitudeModel.QUATERNION
 
         def fun(t, x):
             xdot = np.empty_like(x)
-            effects_rhs(int(model), t, x, *cmd, rot, params.pvec, fx, pv, S, xdot)
+            effects_rhs(t, x, cmd, plant, work, xdot)
             if quat:
                 q = x[Q_WB]
                 xdot[Q_WB] -= QUAT_STABILIZATION * (q @ q - 1.0) * q
@@ -154,9 +146,9 @@ def _simulate_effects(params, x0, model, command, t_grid, integrator, rtol, atol
         if quat:
             X[:, Q_WB] /= np.linalg.norm(X[:, Q_WB], axis=1, keepdims=True)
         return RunStatus.COMPLETED, X, ""
-    tab = FIXED_STEP[integrator]
+    stages = kernel_stages(FIXED_STEP[integrator])
     n = len(t_grid) - 1
     X = np.empty((n + 1, len(x0)))
     X[0] = x0
-    return run_in_chunks(lambda i, stop: integrate_effects(int(model), tab.stages, t_grid, X, i, stop, *cmd, rot,
-                                                           params.pvec, fx), X, t_grid, progress)
+    return run_in_chunks(lambda i, stop: integrate_effects(stages, plant, cmd, work, t_grid, X, i, stop),
+                         X, t_grid, progress)

@@ -24,11 +24,12 @@ from collections.abc import Callable
 
 import numpy as np
 
-from quadsim.model.dynamics import effects_rhs
+from quadsim.model.dynamics import effects_rhs, effects_work
 from quadsim.model.effects import Effects
 from quadsim.model.frames import Frame, body_vectors, quaternions, world_vectors
 from quadsim.model.params import PV_G
-from quadsim.model.rotation import eulers_from_quats, quat_multiply, rotation_matrix_from_euler
+from quadsim.model.plant import Command, effects_plant_inputs
+from quadsim.model.rotation import eulers_from_quats, perturb_quat, rotation_matrix_from_euler
 from quadsim.model.state import EULER, Q_WB, AttitudeModel
 from quadsim.sim.result import SensorTable
 
@@ -48,12 +49,8 @@ def _rows(n_rows: int, rate_hz: float, dt: float) -> np.ndarray:
 def imu_truth(model: AttitudeModel, t: np.ndarray, X: np.ndarray, rows: np.ndarray, params, effects: Effects,
               command_at: Callable[[int], tuple], r_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Noise-free specific force (n, 3) [m/s^2] and body rates (n, 3) [rad/s] at ``rows``, body FRD."""
-    from quadsim.sim.openloop import plant_rot
-
-    rot = plant_rot(params)
-    fx = effects.arrays()
-    pv = np.empty(params.pvec.shape[0])
-    S = np.empty((3, params.rotors.n))
+    plant = effects_plant_inputs(params, model, effects)
+    work = effects_work(params.rotors.n)
     ow = 10 if model is AttitudeModel.QUATERNION else 9
     g = params.pvec[PV_G]
     F = np.empty((len(rows), 3))
@@ -62,7 +59,7 @@ def imu_truth(model: AttitudeModel, t: np.ndarray, X: np.ndarray, rows: np.ndarr
         x = np.ascontiguousarray(X[i])
         xdot = np.empty_like(x)
         times, values, kind = command_at(int(i))
-        effects_rhs(int(model), float(t[i]), x, times, values, kind, rot, params.pvec, fx, pv, S, xdot)
+        effects_rhs(float(t[i]), x, Command(times, values, kind), plant, work, xdot)
         if model is AttitudeModel.QUATERNION:
             q0, q1, q2, q3 = x[6:10]
             R3 = np.array([2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3])
@@ -123,9 +120,7 @@ def sample_sensors(scenario, params, effects: Effects, model: AttitudeModel, t: 
         rv = math.radians(mc.attitude_noise_deg) * rng.standard_normal((n, 3))  # body-frame rotation vector
         Qm = np.empty_like(Q)
         for j in range(n):
-            ang = float(np.linalg.norm(rv[j]))
-            dq = np.r_[math.cos(0.5 * ang), (math.sin(0.5 * ang) / ang) * rv[j] if ang > 0 else np.zeros(3)]
-            quat_multiply(Q[j], dq, Qm[j])
+            perturb_quat(Q[j], rv[j], float(np.linalg.norm(rv[j])), Qm[j])
         Qo = quaternions(Qm, frame)
         data = np.column_stack([t[rows], world_vectors(p, frame), Qo, eulers_from_quats(np.ascontiguousarray(Qo))])
         out["mocap"] = SensorTable(columns=MOCAP_COLUMNS, units=dict(MOCAP_UNITS), data=data)

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 
@@ -55,3 +56,15 @@ class Reference:
         """Position [m] (NED) and yaw [rad] at t = 0: where a vehicle should start to fly it from rest."""
         r = self.at(0.0)
         return r[REF_POS].copy(), float(r[REF_YAW])
+
+
+class ReferenceInputs(NamedTuple):
+    """A reference as the compiled closed loop reads it (``reference_eval(kind, params, t, out)``)."""
+
+    kind: int  # RefKind code
+    params: np.ndarray  # packed parameters (stacked over vehicles in a batch)
+
+
+def reference_inputs(reference: Reference) -> ReferenceInputs:
+    """The :class:`ReferenceInputs` of ``reference``."""
+    return ReferenceInputs(int(reference.kind), reference.params)

@@ -1,0 +1,79 @@
+"""The plant as the compiled kernels read it: named tuples of arrays, built from the typed objects.
+
+Numba compiles a ``NamedTuple`` into a struct, so a kernel takes one ``Plant`` instead of a row
+of positional arrays. The constructors below are the one place where the frozen Python objects
+(:class:`~quadsim.model.params.VehicleParams`, :class:`~quadsim.model.inputs.RotorCommand`)
+become kernel inputs; the packed layouts themselves are named in :mod:`quadsim.model.params`
+(``PV_*``), :mod:`quadsim.model.state` and :mod:`quadsim.model.effects` (``EP_*``).
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import numpy as np
+
+from quadsim.model.effects import Effects, EffectsArrays
+from quadsim.model.inputs import InputKind, RotorCommand
+from quadsim.model.params import VehicleParams
+from quadsim.model.state import AttitudeModel
+
+
+class Plant(NamedTuple):
+    """The papers' plant of one vehicle (spec sections 2-4)."""
+
+    model: int  # AttitudeModel code of the state
+    P: np.ndarray  # (PV_SIZE, 1) packed parameters as one column (quadsim.model.params)
+    mixer: np.ndarray  # (4, N) squared rotor speeds -> (T, tau_B), spec section 4
+
+
+class Rotors(NamedTuple):
+    """Per-rotor arrays that the optional effects and thrust commands need."""
+
+    k_F: np.ndarray  # (N,) thrust coefficients [N/(rad/s)^2]
+    spin: np.ndarray  # (N,) +1 / -1 spin directions
+    E: np.ndarray  # (6, N) full effectiveness (F_B, tau_B) per squared speed
+    p_B: np.ndarray  # (N, 3) rotor positions p_BRi_B [m], FRD
+
+
+class Command(NamedTuple):
+    """An open-loop rotor command table (:class:`~quadsim.model.inputs.RotorCommand`)."""
+
+    times: np.ndarray  # (K,) row times [s]
+    values: np.ndarray  # (K, N) rotor speeds [rad/s] or thrusts [N]
+    kind: int  # InputKind code
+
+
+def plant_inputs(params: VehicleParams, model: AttitudeModel) -> Plant:
+    """The :class:`Plant` of ``params`` flown in the attitude form ``model``."""
+    return Plant(int(model), params.pvec.reshape((params.pvec.shape[0], 1)),
+                 np.ascontiguousarray(params.rotors.mixer))
+
+
+def rotor_inputs(params: VehicleParams) -> Rotors:
+    """The :class:`Rotors` of ``params``."""
+    r = params.rotors
+    return Rotors(r.k_F, r.spin, np.ascontiguousarray(r.effectiveness), np.ascontiguousarray(r.p_BRi_B))
+
+
+def command_inputs(command: RotorCommand) -> Command:
+    """The :class:`Command` of ``command``."""
+    return Command(command.times, command.values, int(command.kind))
+
+
+def held_command(n_rotors: int) -> Command:
+    """A one-row speed table that a closed loop rewrites with its held rotor speeds (zero-order hold)."""
+    return Command(np.zeros(1), np.zeros((1, n_rotors)), int(InputKind.ROTOR_SPEED))
+
+
+class EffectsPlant(NamedTuple):
+    """The plant with the optional effects (:func:`quadsim.model.dynamics.effects_rhs`)."""
+
+    plant: Plant
+    rotors: Rotors
+    fx: EffectsArrays  # quadsim.model.effects.Effects.arrays()
+
+
+def effects_plant_inputs(params: VehicleParams, model: AttitudeModel, effects: Effects) -> EffectsPlant:
+    """The :class:`EffectsPlant` of ``params`` with ``effects``, flown in the form ``model``."""
+    return EffectsPlant(plant_inputs(params, model), rotor_inputs(params), effects.arrays())
