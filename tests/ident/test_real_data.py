@@ -89,11 +89,6 @@ def test_prediction_baselines_and_trim_on_held_out_flights(held_out_validation):
 
 
 def test_prediction_goals_on_held_out_flights(held_out_validation):
-    from tests.model.effects.test_rotor_aero import plant_applies_rotor_aero
-
-    if not plant_applies_rotor_aero():
-        pytest.skip("the plant does not apply [aero] flapping_moment yet; the identified model needs it "
-                    "(docs/identification.md gives both numbers)")
     s = held_out_validation.summary()["model_trimmed"]
     assert s["0.2s"]["position_median_m"] <= 0.015 and s["0.2s"]["position_p90_m"] <= 0.032  # issue 12 goals
     assert s["0.5s"]["position_median_m"] <= 0.40

@@ -22,12 +22,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
-from quadsim.model.effects import (EP_GE, EP_GROUND, EP_GROUND_Z, EP_JR, EP_MASS, EP_MOTOR, EP_QDRAG, EP_RDRAG,
-                                   EP_RR, EP_UREL, fault_factor, ground_effect_factor, ground_force_W, mass_at,
+from quadsim.model.effects import (EP_FLAP, EP_FLAP_LAT, EP_GE, EP_GROUND, EP_GROUND_Z, EP_IDRAG, EP_JR, EP_MASS,
+                                   EP_MOTOR, EP_QDRAG, EP_RDRAG, EP_RR, EP_UREL, fault_factor, ground_effect_factor, ground_force_W, mass_at,
                                    motor_rate, wind_at)
 from quadsim.model.inputs import rotor_speed_and_rate
 from quadsim.model.params import PV_DAMP, PV_DRAG, PV_G, PV_J, PV_JINV, PV_MASS, PV_SIZE
 from quadsim.model.rotation import rot9_from_euler, rot9_from_quat
+from quadsim.model.rotor_aero import rotor_aero_wrench_ep
 from quadsim.model.state import (EULER_CODE, I_EULER, I_Q, I_V, I_W_EULER, I_W_QUAT, I_Z, NX_EULER,
                                  NX_QUAT, QUAT_CODE)
 
@@ -348,7 +349,9 @@ def mass_now(t: float, P: np.ndarray, fx, pv: np.ndarray):
 @njit(cache=True)
 def aero_forces(fe0: float, fe1: float, fe2: float, t: float, R: tuple, u: float, v: float, w: float,
                 P: np.ndarray, fx, w_sum: float) -> tuple:
-    r"""Add the air forces to the body force :math:`\mathbf f_e` (docs/physics.md 3-4); returns it.
+    r"""Add the air forces to the body force :math:`\mathbf f_e` (docs/physics.md 3-4).
+
+    Returns :math:`\mathbf f_e` and the air-relative velocity :math:`\mathbf v_a` (6 floats).
 
     Air-relative velocity :math:`\mathbf v_a=\mathbf v_B-R^T\mathbf w_W(t)`
     (:func:`~quadsim.model.effects.wind_at`). Terms: the wind correction :math:`+R^TD_t\mathbf w_W`
@@ -376,7 +379,7 @@ def aero_forces(fe0: float, fe1: float, fe2: float, t: float, R: tuple, u: float
     fe0 -= EP[EP_RDRAG.start] * w_sum * va0  # rotor drag -K (sum omega) v_a (Foerster 2015)
     fe1 -= EP[EP_RDRAG.start + 1] * w_sum * va1
     fe2 -= EP[EP_RDRAG.start + 2] * w_sum * va2
-    return fe0, fe1, fe2
+    return fe0, fe1, fe2, va0, va1, va2
 
 
 @njit(cache=True)
@@ -473,14 +476,15 @@ def effects_rhs(t: float, x: np.ndarray, command, plant, work, xdot: np.ndarray)
     F0, F1, F2, M0, M1, M2 = rotor_wrench(t, z, R, plant.rotors, plant.fx, S)  # 2.
     T = -F2
     P2, mass_model, m_dot, jd0, jd1, jd2 = mass_now(t, P, plant.fx, work.pv)  # 3.
-    fe0, fe1, fe2 = aero_forces(F0, F1, 0.0, t, R, u, v, w, P, plant.fx, w_sum)  # 4.
+    fe0, fe1, fe2, va0, va1, va2 = aero_forces(F0, F1, 0.0, t, R, u, v, w, P, plant.fx, w_sum)  # 4.
     if EP[EP_GROUND] > 0.0:
         fe0, fe1, fe2 = ground_contact(fe0, fe1, fe2, z, R, u, v, w, EP)
-    # ---- ROTOR AERODYNAMICS (blade flapping, induced drag): quadsim.model.rotor_aero adds its body
-    # force to (fe0, fe1, fe2) and its moment to (te0, te1, te2) right here (after the air and
-    # contact forces, before the gyroscopic torques), reading its own EP_* entries appended to the
-    # EP layout of quadsim.model.effects; off (EP entries zero) it must add nothing.
     te0, te1, te2 = M0, M1, M2
+    if EP[EP_IDRAG] != 0.0 or EP[EP_FLAP] != 0.0 or EP[EP_FLAP_LAT] != 0.0:  # 4b. rotor aerodynamics
+        ro = plant.rotors  # induced drag and blade flapping on the air-relative velocity (docs/physics.md 3a)
+        ra = rotor_aero_wrench_ep(va0, va1, va2, p, q, r, S[0], ro.spin, ro.p_B, ro.axis_B, EP)
+        fe0, fe1, fe2 = fe0 + ra[0], fe1 + ra[1], fe2 + ra[2]
+        te0, te1, te2 = te0 + ra[3], te1 + ra[4], te2 + ra[5]
     jr = EP[EP_JR]
     if jr > 0.0:  # 5. rotor gyroscopic and acceleration torques (spec 5.4)
         te0 += jr * omega_r * q

@@ -16,6 +16,7 @@ import numpy as np
 from quadsim.model.effects import Effects, EffectsArrays
 from quadsim.model.inputs import InputKind, RotorCommand
 from quadsim.model.params import VehicleParams
+from quadsim.model.rotor import default_axes
 from quadsim.model.state import AttitudeModel
 
 
@@ -34,6 +35,7 @@ class Rotors(NamedTuple):
     spin: np.ndarray  # (N,) +1 / -1 spin directions
     E: np.ndarray  # (6, N) full effectiveness (F_B, tau_B) per squared speed
     p_B: np.ndarray  # (N, 3) rotor positions p_BRi_B [m], FRD
+    axis_B: np.ndarray  # (N, 3) unit thrust axes, FRD (-e3 for untilted rotors)
 
 
 class Command(NamedTuple):
@@ -53,7 +55,9 @@ def plant_inputs(params: VehicleParams, model: AttitudeModel) -> Plant:
 def rotor_inputs(params: VehicleParams) -> Rotors:
     """The :class:`Rotors` of ``params``."""
     r = params.rotors
-    return Rotors(r.k_F, r.spin, np.ascontiguousarray(r.effectiveness), np.ascontiguousarray(r.p_BRi_B))
+    axes = default_axes(r.n) if r.axis_B is None else r.axis_B
+    return Rotors(r.k_F, r.spin, np.ascontiguousarray(r.effectiveness), np.ascontiguousarray(r.p_BRi_B),
+                  np.ascontiguousarray(axes, dtype=np.float64))
 
 
 def command_inputs(command: RotorCommand) -> Command:

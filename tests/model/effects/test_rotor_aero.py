@@ -139,8 +139,6 @@ def plant_applies_rotor_aero() -> bool:
     return abs(with_flap - _forward_flight({"rotor_drag": [0.0, 0.0, 1e-9]})["q"][-1]) > 1e-9
 
 
-@pytest.mark.xfail(not plant_applies_rotor_aero(), strict=True,
-                   reason="the plant does not add rotor_aero_wrench yet (the lead wires it into effects_rhs)")
 def test_plant_pitch_acceleration_from_flapping_in_forward_flight():
     c_b = 1e-6
     res = _forward_flight({"flapping_moment": c_b})
