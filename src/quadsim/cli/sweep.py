@@ -7,9 +7,12 @@ Forms::
     quadsim sweep --resume OUT                    # the same, the sweep read from OUT/sweep.json
     quadsim sweep --report OUT                    # rebuild summary.json and figures from the dataset
 
-Exit codes: 0 done (failed runs are rows, not errors), 1 incomplete dataset, 2 bad input (one line
-on stderr, nothing written), 130 interrupted (Ctrl-C: the parts written so far are kept; resume
-with ``--resume``).
+Exit codes, with and without ``-q``: 0 the dataset is complete (every run exactly once; failed
+runs are rows, not errors), 1 it is not (runs missing: resume with ``--resume``), 2 bad input or a
+folder that cannot be used (one line on stderr; a busy folder, another sweep's folder, an
+unreachable scheduler, a missing ``sweep`` extra), 130 interrupted (Ctrl-C: the parts written so
+far are kept; resume with ``--resume``). Each part moved aside or duplicate dropped while the
+dataset is checked is one ``quadsim: repaired:`` line on stderr.
 """
 
 from __future__ import annotations
@@ -57,12 +60,14 @@ def sweep_command(args) -> int:
         from quadsim.sweep.report import write_report
 
         try:
-            summary = write_report(out)
+            summary = write_report(out, on_repair=_repaired)
         except SweepError as exc:
             return fail(exc)
+        except OSError as exc:
+            return fail(f"--report: cannot write in {out}: {exc.strerror or exc}")
         if not args.quiet:
             print(f"report: {summary['n_rows']} of {summary['n_runs']} runs -> {out / 'summary.json'}, {out / 'figures'}")
-        return EXIT_OK
+        return _completeness(summary, out)
     if args.sweep is None:
         return fail("missing SWEEP (a sweep TOML file; see 'quadsim sweep --help')")
     sweep = None
@@ -85,7 +90,21 @@ def _run(sweep, out: Path, args) -> int:
     from quadsim.sweep.spec import SweepError
 
     bar = None
+    planning = None
     state = {"failed": 0}
+
+    def on_plan(submitted: int, total: int) -> None:
+        nonlocal planning
+        if args.quiet:
+            return
+        if planning is None:
+            from tqdm import tqdm
+
+            planning = tqdm(total=total, unit="task", desc="planning", file=sys.stderr, delay=1.0,
+                            dynamic_ncols=True)
+        planning.update(submitted - planning.n)
+        if submitted >= total:
+            planning.close()
 
     def on_start(info) -> None:
         nonlocal bar
@@ -108,7 +127,8 @@ def _run(sweep, out: Path, args) -> int:
 
     try:
         outcome = run_sweep(sweep, out, scheduler=args.scheduler, workers=args.workers, resume=args.resume,
-                            runs_per_task=args.runs_per_task, on_start=on_start, on_progress=on_progress)
+                            runs_per_task=args.runs_per_task, on_start=on_start, on_progress=on_progress,
+                            on_repair=_repaired, on_plan=on_plan)
     except SweepError as exc:
         return fail(exc)
     except KeyboardInterrupt:
@@ -118,11 +138,12 @@ def _run(sweep, out: Path, args) -> int:
     except OSError as exc:
         return fail(f"-o: cannot write {out}: {exc.strerror or exc}")
     finally:
-        if bar is not None:
-            bar.close()
-    if args.quiet:
-        return EXIT_OK
+        for b in (planning, bar):
+            if b is not None:
+                b.close()
     s = outcome.summary
+    if args.quiet:
+        return _completeness(s, out)
     counts = ", ".join(f"{v} {k}" for k, v in s.get("status_counts", {}).items())
     if outcome.already_complete:
         print(f"sweep: {out} is already complete ({outcome.n_total} runs: {counts}); nothing recomputed")
@@ -130,11 +151,21 @@ def _run(sweep, out: Path, args) -> int:
         rate = outcome.n_computed / outcome.wall_s if outcome.wall_s > 0 else float("nan")
         print(f"sweep: {outcome.n_computed} runs in {outcome.wall_s:.1f} s ({rate:.0f} runs/s); "
               f"{s['n_rows']} of {outcome.n_total} rows ({counts}) -> {out}")
-    if not s.get("complete", False):
-        print(f"quadsim: sweep incomplete: {s['missing']} runs missing, {s['duplicated']} duplicated in {out}",
-              file=sys.stderr)
-        return EXIT_INCOMPLETE
-    return EXIT_OK
+    return _completeness(s, out)
+
+
+def _completeness(summary: dict, out: Path) -> int:
+    """:data:`EXIT_OK` for a complete dataset, else the line saying what is wrong and :data:`EXIT_INCOMPLETE`."""
+    if summary.get("complete", False):
+        return EXIT_OK
+    print(f"quadsim: sweep incomplete: {summary.get('missing', '?')} runs missing, "
+          f"{summary.get('duplicated', '?')} duplicated in {out}; complete it with 'quadsim sweep --resume {out}'",
+          file=sys.stderr)
+    return EXIT_INCOMPLETE
+
+
+def _repaired(message: str) -> None:
+    print(f"quadsim: repaired: {message}", file=sys.stderr)
 
 
 def _interrupted(out: Path) -> int:

@@ -13,7 +13,9 @@ from __future__ import annotations
 
 from quadsim.sweep.montecarlo import Run, SweepTask, prepare, run_group, run_one, run_task
 from quadsim.sweep.runner import SweepOutcome, run_sweep
-from quadsim.sweep.spec import Sweep, SweepError, SweepSpec, fly_command, load_sweep, run_seed, run_values
+from quadsim.sweep.spec import (Sweep, SweepError, SweepSpec, fly_command, fly_command_line, fly_template, load_sweep,
+                                run_seed, run_values)
 
-__all__ = ["Run", "Sweep", "SweepError", "SweepOutcome", "SweepSpec", "SweepTask", "fly_command", "load_sweep",
-           "prepare", "run_group", "run_one", "run_seed", "run_sweep", "run_task", "run_values"]
+__all__ = ["Run", "Sweep", "SweepError", "SweepOutcome", "SweepSpec", "SweepTask", "fly_command", "fly_command_line",
+           "fly_template", "load_sweep", "prepare", "run_group", "run_one", "run_seed", "run_sweep", "run_task",
+           "run_values"]

@@ -12,18 +12,23 @@ import logging
 import os
 import signal
 import threading
-from collections.abc import Iterator, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
 from quadsim.sweep.montecarlo import SweepTask, TaskResult, run_task
+from quadsim.sweep.spec import SweepError
 
 #: ``--scheduler`` values that start a local cluster instead of connecting to an address.
 LOCAL_PROCESSES, LOCAL_THREADS = "processes", "threads"
 #: Seconds to wait for a scheduler to answer, for workers to appear, and for shutdown.
 CONNECT_TIMEOUT_S = 30.0
 CLOSE_TIMEOUT_S = 10.0
+#: What a sweep says when the ``sweep`` extra (``dask[distributed]``) is not installed.
+MISSING_EXTRA = "quadsim sweep needs the optional extra 'sweep': pip install 'quadsim[sweep]'"
 #: Times a finished task's result is fetched again (by resubmitting it) after a transport error.
 FETCH_RETRIES = 3
+#: Submitted tasks between two calls of ``execute``'s ``on_submit``.
+SUBMIT_REPORT_EVERY = 100
 
 
 def local_cores() -> int:
@@ -48,6 +53,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     workers : int, optional
         Local worker processes (or threads); ignored for an address.
     """
+    require_distributed()
     from distributed import Client, LocalCluster
 
     cluster = None
@@ -64,8 +70,7 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
                                        scheduler_port=0, **common)
         client = Client(cluster, timeout=CONNECT_TIMEOUT_S)
     else:
-        client = Client(scheduler, timeout=CONNECT_TIMEOUT_S)
-        client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+        client = connect(scheduler)
     try:
         yield client
     finally:
@@ -74,6 +79,44 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
         finally:
             if cluster is not None:
                 cluster.close(timeout=CLOSE_TIMEOUT_S)
+
+
+def require_distributed() -> None:
+    """Raise a :class:`SweepError` naming the ``sweep`` extra when ``distributed`` is not installed."""
+    try:
+        import distributed  # noqa: F401
+    except ImportError:
+        raise SweepError("", MISSING_EXTRA) from None
+
+
+def connect(address: str):
+    """A client of the running scheduler at ``address`` with at least one worker.
+
+    Raises
+    ------
+    SweepError
+        ``--scheduler``: the address is malformed, nothing answers there within
+        :data:`CONNECT_TIMEOUT_S`, or no worker joins in that time.
+    """
+    from distributed import Client
+
+    try:
+        client = Client(address, timeout=CONNECT_TIMEOUT_S)
+    except Exception as exc:  # noqa: BLE001 - malformed (ValueError), refused or timed out (OSError), ...
+        raise SweepError("--scheduler", f"cannot connect to {address!r}: {_reason(exc)} (give a running "
+                                        "scheduler's address, tcp://HOST:PORT, or 'threads' or 'processes')") from None
+    try:
+        client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
+    except Exception as exc:  # noqa: BLE001 - a timeout, or the scheduler went away
+        client.close(timeout=CLOSE_TIMEOUT_S)
+        raise SweepError("--scheduler", f"no worker joined the scheduler at {address} within {CONNECT_TIMEOUT_S:g} s "
+                                        f"({_reason(exc)}): start one with 'dask worker {address}'") from None
+    return client
+
+
+def _reason(exc: BaseException) -> str:
+    text = " ".join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 160 else text[:157] + "..."
 
 
 @contextmanager
@@ -106,8 +149,11 @@ def total_threads(client) -> int:
     return max(1, sum(client.nthreads().values()))
 
 
-def execute(client, tasks: Sequence[SweepTask], key_prefix: str) -> Iterator[tuple[SweepTask, TaskResult | BaseException]]:
+def execute(client, tasks: Sequence[SweepTask], key_prefix: str,
+            on_submit: Callable[[int, int], None] | None = None) -> Iterator[tuple[SweepTask, TaskResult | BaseException]]:
     """Submit every task and yield ``(task, result or exception)`` as each finishes.
+
+    ``on_submit(submitted, total)`` is called every :data:`SUBMIT_REPORT_EVERY` tasks and at the end.
 
     A task that raised, or whose workers kept dying (``KilledWorker``), yields its exception;
     the caller records its runs as failed rows. A result that could not be fetched although
@@ -119,10 +165,12 @@ def execute(client, tasks: Sequence[SweepTask], key_prefix: str) -> Iterator[tup
     by_key: dict[str, SweepTask] = {}
     tries: dict[str, int] = {}
     futures = []
-    for t in tasks:
+    for k, t in enumerate(tasks, 1):
         fut = client.submit(run_task, t, key=f"{key_prefix}-{t.run_ids[0]}-{len(t.run_ids)}", pure=False)
         by_key[fut.key] = t
         futures.append(fut)
+        if on_submit is not None and (k % SUBMIT_REPORT_EVERY == 0 or k == len(tasks)):
+            on_submit(k, len(tasks))
     pending = {f.key: f for f in futures}
     queue = as_completed(futures)
     try:

@@ -54,7 +54,7 @@ class SweepTask:
 
     task_id: int
     sweep: Sweep = field(repr=False)
-    run_ids: tuple[int, ...]
+    run_ids: Sequence[int]  # sorted; a ``range`` when consecutive (small to plan and to send)
     numba_threads: int = 1
 
 
@@ -95,8 +95,7 @@ def run_task(task: SweepTask) -> TaskResult:
         import numba
 
         numba.set_num_threads(max(1, min(task.numba_threads, numba.config.NUMBA_NUM_THREADS)))
-    points = task.sweep.grid_points
-    prepared = [prepare(task.sweep, i, points) for i in task.run_ids]
+    prepared = [prepare(task.sweep, i) for i in task.run_ids]
     runs = [p for p in prepared if isinstance(p, Run)]
     rows = {r["run_id"]: r for r in run_group(runs, exact=task.sweep.spec.exact)}
     out = [p if isinstance(p, dict) else rows[p.run_id] for p in prepared]

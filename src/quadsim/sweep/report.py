@@ -26,17 +26,33 @@ MAX_PANELS = 8
 COMPLETED = "completed"
 
 
-def write_report(out: str | Path, *, sweep=None, meta: dict[str, Any] | None = None,
-                 figures: bool = True) -> dict[str, Any]:
-    """Write ``summary.json`` (and the figures) of ``out``; returns the summary."""
-    out = Path(out)
-    meta = meta if meta is not None else dataset.read_sweep_json(out)
-    if meta is None:
-        from quadsim.sweep.spec import SweepError
+def write_report(out: str | Path, *, sweep=None, meta: dict[str, Any] | None = None, figures: bool = True,
+                 repairs: list[str] | None = None, on_repair=None) -> dict[str, Any]:
+    """Write ``summary.json`` (and the figures) of ``out``; returns the summary.
 
-        raise SweepError("--report", f"{out} has no {dataset.SWEEP_JSON}: not a sweep folder")
+    Without ``meta`` (``quadsim sweep --report``) the folder is locked and its dataset checked
+    and repaired first (:func:`dataset.verify`, whose messages go to ``on_repair``); with it
+    (the end of a sweep) the caller holds the lock and has checked. ``summary["repairs"]``
+    lists what was repaired.
+    """
+    out = Path(out)
+    if meta is not None:
+        return _write(out, meta, figures, list(repairs or []))
+    with dataset.locked(out):
+        meta = dataset.read_sweep_json(out)
+        if meta is None:
+            from quadsim.sweep.spec import SweepError
+
+            raise SweepError("--report", f"{out} has no {dataset.SWEEP_JSON}: not a sweep folder")
+        sweep = sweep if sweep is not None else dataset.recorded_sweep(out, meta)
+        checked = dataset.verify(out, sweep, meta, on_repair)
+        return _write(out, meta, figures, checked.repairs)
+
+
+def _write(out: Path, meta: dict[str, Any], figures: bool, repairs: list[str]) -> dict[str, Any]:
     df = dataset.read_runs(out).to_pandas()
     summary = summarize(df, meta)
+    summary["repairs"] = repairs
     dataset.write_json(out / dataset.SUMMARY_JSON, summary)
     if figures and len(df) and "status" in df:
         write_figures(df, meta, out / "figures")
@@ -61,7 +77,7 @@ def summarize(df, meta: dict[str, Any]) -> dict[str, Any]:
     """The content of ``summary.json`` for the rows ``df`` (a pandas DataFrame)."""
     n_total = int(meta["n_runs"])
     ids = df["run_id"].to_numpy() if "run_id" in df else np.array([], dtype=np.int64)
-    unique = np.unique(ids)
+    unique = ids[dataset.first_occurrences(ids)]
     status = df["status"] if "status" in df else None
     counts = {str(k): int(v) for k, v in status.value_counts().sort_index().items()} if status is not None else {}
     out: dict[str, Any] = {

@@ -29,10 +29,12 @@ sensor noise) to that seed, unless the sweep sets or varies ``seed`` itself. Eve
 from __future__ import annotations
 
 import copy
+import datetime
+import functools
 import hashlib
-import itertools
 import json
 import math
+import shlex
 import tomllib
 from collections.abc import Sequence
 from dataclasses import dataclass, field
@@ -91,6 +93,11 @@ class GridSpec(StrictModel):
             raise KeyedValueError("values", "give exactly one of values = [...] or linspace = {start, stop, num}")
         return self
 
+    @property
+    def size(self) -> int:
+        """Number of values on the axis (without building them)."""
+        return len(self.values) if self.values is not None else self.linspace.num
+
     def points(self) -> list[Any]:
         """The axis values, in order."""
         if self.values is not None:
@@ -142,18 +149,60 @@ class VarySpec(StrictModel):
             return float(rng.normal(self.mean, self.std))
         if d == "loguniform":
             return float(math.exp(rng.uniform(math.log(self.low), math.log(self.high))))
-        if d == "truncnormal":  # inverse-CDF sampling of the normal restricted to [low, high]
-            from scipy.special import ndtr, ndtri
-
-            a = ndtr((self.low - self.mean) / self.std)
-            b = ndtr((self.high - self.mean) / self.std)
-            x = self.mean + self.std * float(ndtri(a + rng.uniform() * (b - a)))
+        if d == "truncnormal":
+            x = truncnormal_ppf(float(rng.uniform()), self.mean, self.std, self.low, self.high)
             return float(min(max(x, self.low), self.high))
         p = None
         if self.weights is not None:
             w = np.asarray(self.weights, dtype=float)
             p = w / w.sum()
         return copy.deepcopy(self.values[int(rng.choice(len(self.values), p=p))])
+
+
+def truncnormal_ppf(u: float, mean: float, std: float, low: float, high: float) -> float:
+    """Inverse CDF at ``u`` in [0, 1) of N(mean, std^2) restricted to [low, high], accurate in either tail.
+
+    With the standardised bounds a = (low - mean)/std, b = (high - mean)/std the inverse CDF is
+    x = mean + std * Phi^-1(Phi(a) + u (Phi(b) - Phi(a))) (inverse transform sampling, e.g.
+    Devroye 1986, ch. II.2). Phi is accurate in relative terms only below its median: above it,
+    Phi is within 1e-16 of 1 from a = 8.3 on and the difference cancels (every draw would become
+    ``high``). An interval with a > 0 is therefore drawn as the mirror image of [-b, -a] at 1 - u,
+    which is the same quantile. Where Phi(b) underflows (b < -37.5) the formula is evaluated in log
+    space (``log_ndtr``, ``ndtri_exp``): log(Phi(a) + u (Phi(b) - Phi(a))) =
+    log Phi(b) + log(u + (1 - u) exp(log Phi(a) - log Phi(b))).
+    """
+    a, b = (low - mean) / std, (high - mean) / std
+    if a > 0:
+        return mean - std * _std_truncnormal_ppf(1.0 - u, -b, -a)
+    return mean + std * _std_truncnormal_ppf(u, a, b)
+
+
+def _std_truncnormal_ppf(u: float, a: float, b: float) -> float:
+    """The standard normal's inverse CDF on [a, b] at ``u``, for a <= 0 (Phi(a) <= 1/2: no cancellation)."""
+    from scipy.special import log_ndtr, ndtr, ndtri, ndtri_exp
+
+    pa, pb = float(ndtr(a)), float(ndtr(b))
+    if pb > _PHI_TINY:
+        return float(ndtri(pa + u * (pb - pa)))
+    la, lb = float(log_ndtr(a)), float(log_ndtr(b))
+    log_u = math.log(u) if u > 0 else -math.inf
+    return float(ndtri_exp(lb + float(np.logaddexp(log_u, math.log1p(-u) + la - lb))))
+
+
+#: Below this Phi(b) the truncated normal is sampled in log space (see :func:`truncnormal_ppf`).
+_PHI_TINY = 1e-300
+
+
+def toml_problem(value: Any) -> str | None:
+    """Why ``value`` cannot be a scenario value written back as TOML (a date or time), or None."""
+    if isinstance(value, (datetime.date, datetime.time)):
+        return (f"a TOML date or time ({value.isoformat()}) is not a scenario value; "
+                "give a number, a string, a boolean or a list")
+    if isinstance(value, (list, tuple)):
+        return next((p for p in map(toml_problem, value) if p), None)
+    if isinstance(value, dict):
+        return next((p for p in map(toml_problem, value.values()) if p), None)
+    return None
 
 
 class SweepSpec(StrictModel):
@@ -181,16 +230,29 @@ class SweepSpec(StrictModel):
             if key in seen:
                 raise KeyedValueError(where, f"'{key}' is already varied or set at {seen[key]}")
             seen[key] = where
+        values = [(f"set.\"{k}\"", v) for k, v in self.set.items()]
+        values += [(f"grid[{i}].values", g.values) for i, g in enumerate(self.grid) if g.values is not None]
+        values += [(f"vary[{i}].values", v.values) for i, v in enumerate(self.vary) if v.values is not None]
+        for where, value in values:
+            problem = toml_problem(value)
+            if problem:
+                raise KeyedValueError(where, problem)
         sizes: dict[str, tuple[int, int]] = {}
         for i, g in enumerate(self.grid):
             if g.group is None:
                 continue
-            n = len(g.points())
+            n = g.size
             if g.group in sizes and sizes[g.group][1] != n:
                 j, m = sizes[g.group]
                 raise KeyedValueError(f"grid[{i}]", f"group '{g.group}' zips axes of equal length: grid[{j}] "
                                                     f"has {m} values, this one {n}")
             sizes.setdefault(g.group, (i, n))
+        total = total_runs(self)
+        if total > MAX_RUNS:
+            shape = " x ".join(str(n) for n in [self.n_runs or 1] + _group_sizes(self.grid))
+            raise KeyedValueError("n_runs" if not self.grid else "grid",
+                                  f"{total:,} runs ({shape}: draws x grid points) exceed the limit of "
+                                  f"{MAX_RUNS:,} runs per sweep; split it into smaller sweeps")
         return self
 
 
@@ -227,28 +289,28 @@ class Sweep:
     @property
     def grid_points(self) -> list[dict[str, Any]]:
         """Every grid point as ``{key: value}`` (groups zipped, then crossed, first axis slowest)."""
+        return [self.grid_point(g) for g in range(math.prod(_group_sizes(self.spec.grid)))] if self.spec.grid else []
+
+    def grid_point(self, index: int) -> dict[str, Any]:
+        """Grid point ``index`` of :attr:`grid_points`, computed alone (mixed radix, the last group fastest)."""
+        merged: dict[str, Any] = {}
+        for keys, columns in reversed(self._groups):
+            index, k = divmod(index, len(columns[0]))
+            merged.update(zip(keys, (c[k] for c in columns)))
+        return {g.key: merged[g.key] for g in self.spec.grid}
+
+    @functools.cached_property
+    def _groups(self) -> list[tuple[tuple[str, ...], list[list[Any]]]]:
+        """The grid's groups in order of first appearance: (their keys, each key's values)."""
         groups: dict[str, list[GridSpec]] = {}
         for i, g in enumerate(self.spec.grid):
             groups.setdefault(g.group if g.group is not None else f"\0{i}", []).append(g)
-        axes = []
-        for members in groups.values():
-            cols = [m.points() for m in members]
-            axes.append([dict(zip((m.key for m in members), vals)) for vals in zip(*cols)])
-        points = []
-        for combo in itertools.product(*axes):
-            merged: dict[str, Any] = {}
-            for part in combo:
-                merged.update(part)
-            points.append({g.key: merged[g.key] for g in self.spec.grid})
-        return points
+        return [(tuple(m.key for m in members), [m.points() for m in members]) for members in groups.values()]
 
     @property
     def n_total(self) -> int:
         """Number of runs."""
-        n = self.n_draws
-        for size in _group_sizes(self.spec.grid):
-            n *= size
-        return n
+        return total_runs(self.spec)
 
     @property
     def fixed_overrides(self) -> tuple[str, ...]:
@@ -273,8 +335,13 @@ class Sweep:
 def _group_sizes(grid: list[GridSpec]) -> list[int]:
     sizes: dict[str, int] = {}
     for i, g in enumerate(grid):
-        sizes.setdefault(g.group if g.group is not None else f"\0{i}", len(g.points()))
+        sizes.setdefault(g.group if g.group is not None else f"\0{i}", g.size)
     return list(sizes.values())
+
+
+def total_runs(spec: SweepSpec) -> int:
+    """Runs of a sweep: the draws per grid point times the grid points (the product of the group sizes)."""
+    return math.prod(_group_sizes(spec.grid), start=spec.n_runs or 1)
 
 
 def run_seed(root_seed: int, run_id: int) -> int:
@@ -287,10 +354,9 @@ def run_values(sweep: Sweep, run_id: int, points: list[dict[str, Any]] | None = 
     """``(seed, {key: value})`` of one run: its grid point, then its random draws (in ``[[vary]]`` order)."""
     if not 0 <= run_id < sweep.n_total:
         raise ValueError(f"run_id {run_id} outside 0..{sweep.n_total - 1}")
-    points = sweep.grid_points if points is None else points
     g, _ = divmod(run_id, sweep.n_draws)
     seed = run_seed(sweep.spec.seed, run_id)
-    values = dict(points[g]) if points else {}
+    values = dict(points[g]) if points else sweep.grid_point(g) if sweep.spec.grid else {}
     if sweep.spec.vary:
         rng = np.random.default_rng(seed)
         for v in sweep.spec.vary:
@@ -321,6 +387,25 @@ def fly_command(sweep: Sweep, values: dict[str, Any], seed: int) -> list[str]:
     for item in run_overrides(sweep, values, seed):
         args += ["--set", item]
     return args
+
+
+def fly_command_line(sweep: Sweep, values: dict[str, Any], seed: int) -> str:
+    """:func:`fly_command` as one shell command line, every argument quoted (``shlex.join``)."""
+    return shlex.join(fly_command(sweep, values, seed))
+
+
+def fly_template(sweep: Sweep) -> str:
+    """The shell command line of any run: the ``[set]`` items, then ``KEY={KEY}`` per varied key.
+
+    Every argument is quoted for a POSIX shell (``shlex.quote``), so a list value or a string
+    such as ``$(...)`` reaches ``quadsim fly`` unchanged; a ``{KEY}`` placeholder stands inside
+    its quoted argument. :func:`fly_command_line` gives the finished line of one row.
+    """
+    args = ["quadsim", "fly", sweep.base_ref] + [a for item in sweep.fixed_overrides for a in ("--set", item)]
+    args += [a for k in sweep.varied_keys for a in ("--set", f"{k}={{{k}}}")]
+    if sweeps_scenario_seed(sweep):
+        args += ["--set", "seed={seed}"]
+    return shlex.join(args)
 
 
 def toml_literal(value: Any) -> str:
