@@ -138,3 +138,52 @@ high = 0.030
     for r in rows:
         assert r["status"] == "completed", r["reason"]
         assert np.isfinite(r["rms_position_error"]) and "limits_violated" in r
+
+
+def test_fly_commands_are_shell_quoted_and_reproduce_the_row_through_bash(tmp_path):
+    import os
+    import shlex
+    import subprocess
+    import sys
+
+    from quadsim.sweep import fly_command_line, fly_template, run_values
+
+    text = """base = "base.toml"
+seed = 2
+exact = true
+[set]
+"description" = "$(touch PWNED) it's `touch PWNED2` \\"q\\" ; echo"
+"simulation.duration" = 0.2
+[[grid]]
+key = "initial.position"
+values = [[0.0, 0.0, -10.0], [1.0, 0.5, -12.0]]
+"""
+    sweep = load_sweep(write_sweep(tmp_path / "s", text=text))
+    work = tmp_path / "work"
+    work.mkdir()
+
+    def through_bash(line):  # the argv a POSIX shell gives the pasted line
+        proc = subprocess.run(["bash", "-c", f"printf '%s\\n' {line}"], cwd=work, capture_output=True, text=True,
+                              check=True)
+        return proc.stdout.splitlines()
+
+    template = fly_template(sweep)
+    expected = ["quadsim", "fly", sweep.base_ref, "--set", 'description="$(touch PWNED) it\'s `touch PWNED2` '
+                '\\"q\\" ; echo"', "--set", "simulation.duration=0.2", "--set", "initial.position={initial.position}",
+                "--set", "seed={seed}"]
+    assert shlex.split(template) == expected and through_bash(template) == expected
+    seed, values = run_values(sweep, 1)
+    cmd = fly_command(sweep, values, seed)
+    line = fly_command_line(sweep, values, seed)
+    assert "initial.position=[1.0, 0.5, -12.0]" in cmd
+    assert shlex.split(line) == cmd and through_bash(line) == cmd
+    row = _task(sweep, [1]).rows[0]
+    assert row["status"] == "completed", row["reason"]
+    path = os.pathsep.join(os.path.abspath(p) for p in os.environ.get("PYTHONPATH", "").split(os.pathsep) if p)
+    env = dict(os.environ, PATH=f"{os.path.dirname(sys.executable)}{os.pathsep}{os.environ['PATH']}", PYTHONPATH=path)
+    fly = subprocess.run(["bash", "-c", f"{line} -o fly -q --no-figures"], cwd=work, env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert fly.returncode == 0, fly.stderr
+    assert not (work / "PWNED").exists() and not (work / "PWNED2").exists(), "nothing in a value ran"
+    final = json.loads((work / "fly" / "summary.json").read_text())["final_state"]
+    assert all(row[c] == final[c[len("final_"):]] for c in FINAL_COLUMNS)  # exact sweep: bit for bit

@@ -64,6 +64,12 @@ def test_builtin_base_by_name(tmp_path):
     (BRIEF_SHAPE.replace('"vehicle.mass"', '"vehicle..mass"'), "vary[0].key", "not a key path"),
     (BRIEF_SHAPE.replace('"base.toml"', '"p000-hovr"'), "base", "did you mean 'p000-hover'?"),
     (BRIEF_SHAPE.replace("seed = 7", "seed = 7.5"), "seed", "integer"),
+    (BRIEF_SHAPE + '[set]\n"description" = 2024-01-01\n', 'set."description"', "a TOML date or time (2024-01-01)"),
+    (BRIEF_SHAPE + '[[grid]]\nkey = "description"\nvalues = ["a", 07:32:00]\n', "grid[1].values", "date or time"),
+    (BRIEF_SHAPE.replace("n_runs = 500", "n_runs = 10000000"), "grid",
+     "20,000,000 runs (10000000 x 2: draws x grid points) exceed the limit of 10,000,000"),
+    (BRIEF_SHAPE.replace("n_runs = 500", "n_runs = 100") + '[[grid]]\nkey = "vehicle.gravity"\n'
+     'linspace = {start = 9.0, stop = 10.0, num = 1000000}\n', "grid", "200,000,000 runs"),
     (BRIEF_SHAPE + '[[grid]]\nkey = "vehicle.gravity"\nvalues = [9.8]\nlinspace = {start = 1.0, stop = 2.0, num = 3}\n',
      "grid[1].values", "exactly one of"),
 ])
@@ -136,6 +142,30 @@ weights = [3.0, 1.0]
     assert g.min() >= 1.0 and g.max() <= 100.0 and abs(np.mean(np.log10(g)) - 1.0) < 0.03
     assert abs(x.mean() - 2.0) < 0.03 and abs(x.std() - 0.5) < 0.03
     assert abs(rk4 - 0.75) < 0.03
+
+
+@pytest.mark.parametrize("low,high", [(8.0, 9.0), (-9.0, -8.0), (40.0, 41.0), (-41.0, -40.0), (3.0, 1e9)])
+def test_truncnormal_draws_deep_in_a_tail_follow_the_distribution(tmp_path, low, high):
+    text = f"""base = "base.toml"
+seed = 5
+n_runs = 2000
+[[vary]]
+key = "initial.position[0]"
+distribution = "truncnormal"
+mean = 0.0
+std = 1.0
+low = {low}
+high = {high}
+"""
+    s = _sweep(tmp_path, text)
+    x = np.array([run_values(s, i)[1]["initial.position[0]"] for i in range(s.n_total)])
+    from scipy.stats import kstest, truncnorm
+
+    oracle = truncnorm(low, high)
+    assert x.min() >= low and x.max() <= high
+    assert np.count_nonzero((x == low) | (x == high)) <= 1, "draws are not piled on a bound"
+    assert abs(x.mean() - oracle.mean()) < 4 * oracle.std() / np.sqrt(len(x)) + 1e-12
+    assert kstest(x, oracle.cdf).pvalue > 1e-4
 
 
 def test_grid_linspace_zip_groups_and_crossing(tmp_path):
