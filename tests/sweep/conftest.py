@@ -94,6 +94,15 @@ def stop_process(proc: subprocess.Popen) -> None:
         proc.wait(timeout=STOP_TIMEOUT_S)
 
 
+def wait_for_a_part(proc: subprocess.Popen, out: Path) -> None:
+    """Wait (at most :data:`RUN_TIMEOUT_S`) until the sweep ``proc`` has written a part into ``out``."""
+    deadline = time.monotonic() + RUN_TIMEOUT_S
+    while not list((out / "runs.parquet").glob("*.parquet")):
+        assert proc.poll() is None, proc.communicate()
+        assert time.monotonic() < deadline, "no part written in time"
+        time.sleep(0.05)
+
+
 @pytest.fixture(scope="session")
 def dask_cluster(tmp_path_factory):
     """Address of a separately started ``dask scheduler`` with two one-thread ``dask worker`` processes."""

@@ -18,7 +18,7 @@ from quadsim.sweep import SweepError, load_sweep, run_sweep
 from quadsim.cli import main as quadsim_main
 from quadsim.sweep.dataset import RUNS_DIR, read_runs
 
-from .conftest import N_DRAWS, RUN_TIMEOUT_S, START_TIMEOUT_S, stop_process, write_sweep
+from .conftest import N_DRAWS, START_TIMEOUT_S, stop_process, wait_for_a_part, write_sweep
 
 pytestmark = pytest.mark.dask
 N_TOTAL = 2 * N_DRAWS
@@ -114,11 +114,7 @@ def test_ctrl_c_keeps_the_parts_and_resume_completes_only_the_missing_runs(refer
            "--runs-per-task", "50"]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        deadline = time.monotonic() + RUN_TIMEOUT_S
-        while not list((out / RUNS_DIR).glob("*.parquet")):
-            assert proc.poll() is None, proc.communicate()
-            assert time.monotonic() < deadline, "no part written in time"
-            time.sleep(0.05)
+        wait_for_a_part(proc, out)
         proc.send_signal(signal.SIGINT)
         _, err = proc.communicate(timeout=START_TIMEOUT_S)
     finally:

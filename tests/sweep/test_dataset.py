@@ -12,7 +12,6 @@ import shutil
 import signal
 import subprocess
 import sys
-import time
 
 import numpy as np
 import pyarrow as pa
@@ -23,7 +22,7 @@ from quadsim.cli import main as quadsim_main
 from quadsim.sweep import SweepError, load_sweep, run_sweep
 from quadsim.sweep.dataset import LOCK_FILE, QUARANTINE_DIR, RUNS_DIR, SWEEP_JSON, read_runs
 
-from .conftest import RUN_TIMEOUT_S, START_TIMEOUT_S, stop_process, write_sweep
+from .conftest import RUN_TIMEOUT_S, START_TIMEOUT_S, stop_process, wait_for_a_part, write_sweep
 
 pytestmark = pytest.mark.dask
 #: The small study of these tests: 2 grid points x 100 draws, 4 parts of 50 runs.
@@ -149,11 +148,7 @@ def test_a_second_sweep_on_a_busy_folder_is_refused(dask_cluster, tmp_path):
     first = subprocess.Popen([*base, str(path), "-o", str(out), "--scheduler", dask_cluster, "--runs-per-task", "50",
                               "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
-        deadline = time.monotonic() + RUN_TIMEOUT_S
-        while not list((out / RUNS_DIR).glob("*.parquet")):
-            assert first.poll() is None, first.communicate()
-            assert time.monotonic() < deadline, "no part written in time"
-            time.sleep(0.05)
+        wait_for_a_part(first, out)
         seconds = [subprocess.run(cmd, capture_output=True, text=True, timeout=RUN_TIMEOUT_S) for cmd in (
             [*base, "--resume", str(out), "--scheduler", dask_cluster, "-q"],
             [*base, str(path), "-o", str(out), "--resume", "--scheduler", dask_cluster],

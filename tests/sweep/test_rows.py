@@ -116,7 +116,7 @@ group = "pair"
 
     monkeypatch.setattr(quadsim.run, "simulate", boom)
     rows = _task(sweep, range(3)).rows  # RK45 is not batchable: it takes the single-run path, which crashes
-    assert [r["status"] for r in rows] == ["completed", "diverged", "error"]
+    assert [r["status"] for r in rows] == ["completed", "diverged", "error"], [r["reason"] for r in rows]
     assert rows[2]["reason"] == "RuntimeError: simulated crash" and rows[2]["final_x"] is None
 
 

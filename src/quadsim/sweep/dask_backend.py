@@ -16,6 +16,7 @@ from collections.abc import Callable, Iterator, Sequence
 from contextlib import contextmanager
 
 from quadsim.sweep.montecarlo import SweepTask, TaskResult, run_task
+from quadsim.sweep.dataset import short_error
 from quadsim.sweep.spec import SweepError
 
 #: ``--scheduler`` values that start a local cluster instead of connecting to an address.
@@ -103,20 +104,15 @@ def connect(address: str):
     try:
         client = Client(address, timeout=CONNECT_TIMEOUT_S)
     except Exception as exc:  # noqa: BLE001 - malformed (ValueError), refused or timed out (OSError), ...
-        raise SweepError("--scheduler", f"cannot connect to {address!r}: {_reason(exc)} (give a running "
+        raise SweepError("--scheduler", f"cannot connect to {address!r}: {short_error(exc)} (give a running "
                                         "scheduler's address, tcp://HOST:PORT, or 'threads' or 'processes')") from None
     try:
         client.wait_for_workers(1, timeout=CONNECT_TIMEOUT_S)
     except Exception as exc:  # noqa: BLE001 - a timeout, or the scheduler went away
         client.close(timeout=CLOSE_TIMEOUT_S)
         raise SweepError("--scheduler", f"no worker joined the scheduler at {address} within {CONNECT_TIMEOUT_S:g} s "
-                                        f"({_reason(exc)}): start one with 'dask worker {address}'") from None
+                                        f"({short_error(exc)}): start one with 'dask worker {address}'") from None
     return client
-
-
-def _reason(exc: BaseException) -> str:
-    text = " ".join(str(exc).split()) or type(exc).__name__
-    return text if len(text) <= 160 else text[:157] + "..."
 
 
 @contextmanager

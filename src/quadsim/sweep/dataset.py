@@ -89,14 +89,18 @@ def part_name(run_ids: tuple[int, ...]) -> str:
 
 def write_part(out: Path, rows: list[dict[str, Any]], sch: pa.Schema) -> Path:
     """Write one part atomically (temporary name, then rename); returns its path."""
-    import pyarrow.parquet as pq
-
     folder = Path(out) / RUNS_DIR
     folder.mkdir(parents=True, exist_ok=True)
     ids = tuple(int(r["run_id"]) for r in rows)
     path = folder / part_name(ids)
-    tmp = folder / f".{path.name}.{os.getpid()}.tmp"
-    table = pa.Table.from_pylist([_cast(r, sch) for r in rows], schema=sch)
+    return _write_atomic(pa.Table.from_pylist([_cast(r, sch) for r in rows], schema=sch), path)
+
+
+def _write_atomic(table: pa.Table, path: Path) -> Path:
+    """Write ``table`` to ``path`` through a hidden temporary file and a rename (with page checksums)."""
+    import pyarrow.parquet as pq
+
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
     pq.write_table(table, tmp, write_page_checksum=True)
     os.replace(tmp, path)
     return path
@@ -217,7 +221,7 @@ def verify(out: Path, sweep, meta: dict[str, Any], on_repair: Callable[[str], No
                 table = pq.read_table(path, page_checksum_verification=True)
                 reason = _foreign(table, expected, meta["sweep_hash"], n_total, sweep.spec.seed)
         except Exception as exc:  # noqa: BLE001 - any failure to read is corruption
-            reason = f"unreadable ({_short(exc)})"
+            reason = f"unreadable ({short_error(exc)})"
         if reason is not None:
             note(f"{RUNS_DIR}/{path.name}: {reason}; moved to {_quarantine(out, path)}")
             continue
@@ -263,8 +267,6 @@ def _foreign(table: pa.Table, expected: pa.Schema, sweep_hash: str, n_total: int
 
 def _write_table(out: Path, table: pa.Table) -> Path:
     """Write rows of a repaired part atomically under its part name (a free one)."""
-    import pyarrow.parquet as pq
-
     folder = Path(out) / RUNS_DIR
     ids = tuple(table.column("run_id").to_pylist())
     path = folder / part_name(ids)
@@ -272,10 +274,7 @@ def _write_table(out: Path, table: pa.Table) -> Path:
     while path.exists():
         k += 1
         path = folder / part_name(ids).replace(".parquet", f".{k}.parquet")
-    tmp = folder / f".{path.name}.{os.getpid()}.tmp"
-    pq.write_table(table, tmp, write_page_checksum=True)
-    os.replace(tmp, path)
-    return path
+    return _write_atomic(table, path)
 
 
 def _quarantine(out: Path, path: Path) -> str:
@@ -290,7 +289,8 @@ def _quarantine(out: Path, path: Path) -> str:
     return f"{QUARANTINE_DIR}/{dest.name}"
 
 
-def _short(exc: BaseException) -> str:
+def short_error(exc: BaseException) -> str:
+    """``"Type: message"`` of an exception on one line, at most about 100 characters."""
     text = " ".join(str(exc).split())
     text = text if len(text) <= 100 else text[:97] + "..."
     return f"{type(exc).__name__}: {text}" if text else type(exc).__name__
@@ -347,7 +347,7 @@ def read_sweep_json(out: Path) -> dict[str, Any] | None:
     try:
         data = json.loads(path.read_text(encoding="utf-8"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-        raise SweepError(str(path), f"unreadable ({_short(exc)}); this folder cannot be checked: "
+        raise SweepError(str(path), f"unreadable ({short_error(exc)}); this folder cannot be checked: "
                                     "run the sweep into a new folder") from None
     missing = [k for k in SWEEP_JSON_KEYS if not isinstance(data, dict) or k not in data]
     if missing:
@@ -365,7 +365,7 @@ def recorded_sweep(out: Path, meta: dict[str, Any]):
     except SweepError as exc:
         raise SweepError(str(Path(out) / SWEEP_JSON), f"the recorded sweep is not valid: {exc}") from None
     except (KeyError, TypeError, AttributeError) as exc:
-        raise SweepError(str(Path(out) / SWEEP_JSON), f"not a sweep record ({_short(exc)}); "
+        raise SweepError(str(Path(out) / SWEEP_JSON), f"not a sweep record ({short_error(exc)}); "
                                                       "run the sweep into a new folder") from None
 
 

@@ -120,6 +120,8 @@ def run_group(runs: Sequence[Run], exact: bool = False) -> list[dict[str, Any]]:
     for members in batches.values():
         try:
             rows.update(_run_batch(members))
+        except ImportError:  # a broken install is not a refusal: never hide it behind the slow path
+            raise
         except Exception:  # noqa: BLE001 - the batch refused the group: fly them one by one
             singles.extend(members)
     for run in singles:
@@ -145,7 +147,7 @@ def batch_key(run: Run) -> tuple | None:
 def _run_batch(runs: list[Run]) -> dict[int, dict[str, Any]]:
     from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
     from quadsim.model.dynamics import EULER_COS_PITCH_MIN
-    from quadsim.sim.batch import simulate_batch
+    from quadsim.run import simulate_batch
 
     with np.errstate(all="ignore"):
         batch = simulate_batch([r.scenario for r in runs])
