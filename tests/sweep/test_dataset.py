@@ -139,28 +139,43 @@ def test_exit_status_tells_completeness_with_and_without_q(small, tmp_path, caps
         assert "sweep incomplete: 50 runs missing" in capsys.readouterr().err
     assert quadsim_main(["sweep", str(small[0]), "-o", str(out), "-q"]) == 2  # unfinished, no --resume
     assert json.loads((out / "summary.json").read_text())["complete"] is False
+    capsys.readouterr()
+    for damage in ("{ not json", '{"n_runs": 200}'):  # a damaged record: refused in one line, exit 2
+        (out / SWEEP_JSON).write_text(damage)
+        for argv in (["--report", str(out)], ["--resume", str(out), "-q"]):
+            assert quadsim_main(["sweep", *argv]) == 2
+            err = capsys.readouterr().err.strip().splitlines()
+            assert len(err) == 1 and f"{out / SWEEP_JSON}: " in err[0] and "internal error" not in err[0], err
+    plain = tmp_path / "plain"  # not a sweep folder: refused, and no lock file left in it
+    plain.mkdir()
+    (plain / "notes.txt").write_text("mine")
+    assert quadsim_main(["sweep", "--report", str(plain)]) == 2
+    assert quadsim_main(["sweep", str(small[0]), "-o", str(plain), "-q"]) == 2
+    assert [p.name for p in plain.iterdir()] == ["notes.txt"]
 
 
 def test_a_second_sweep_on_a_busy_folder_is_refused(dask_cluster, tmp_path):
-    path = write_sweep(tmp_path, n_draws=10_000)  # 20,000 runs: the first sweep is busy for a while
+    path = write_sweep(tmp_path, n_draws=10_000, duration=2.0)  # 20,000 runs: busy for a while
     out = tmp_path / "out"
     base = [sys.executable, "-m", "quadsim.cli", "sweep"]
     first = subprocess.Popen([*base, str(path), "-o", str(out), "--scheduler", dask_cluster, "--runs-per-task", "50",
                               "-q"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, start_new_session=True)
     try:
         wait_for_a_part(first, out)
-        seconds = [subprocess.run(cmd, capture_output=True, text=True, timeout=RUN_TIMEOUT_S) for cmd in (
+        seconds = [subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True) for cmd in (
             [*base, "--resume", str(out), "--scheduler", dask_cluster, "-q"],
             [*base, str(path), "-o", str(out), "--resume", "--scheduler", dask_cluster],
             [*base, str(path), "-o", str(out), "--scheduler", dask_cluster, "-q"])]
+        errs = [p.communicate(timeout=RUN_TIMEOUT_S)[1] for p in seconds]
+        results = [(p.returncode, e) for p, e in zip(seconds, errs)]
         assert first.poll() is None, "the first sweep ended before the others tried: make it longer"
         first.send_signal(signal.SIGINT)
         _, err = first.communicate(timeout=START_TIMEOUT_S)
     finally:
         stop_process(first)
-    for second in seconds:
-        lines = second.stderr.strip().splitlines()
-        assert second.returncode == 2 and len(lines) == 1, second.stderr
+    for code, stderr in results:
+        lines = stderr.strip().splitlines()
+        assert code == 2 and len(lines) == 1, stderr
         assert f"{out} is in use by another quadsim sweep (pid {first.pid})" in lines[0]
     assert first.returncode == 130, err
     ids = read_runs(out).column("run_id").to_numpy()

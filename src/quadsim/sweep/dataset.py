@@ -387,8 +387,9 @@ def locked(out: Path) -> Iterator[None]:
     """Hold the exclusive lock of the sweep folder ``out`` (created if missing) while inside.
 
     A second process asking for it is refused at once with a :class:`SweepError` naming the
-    pid that holds it. A folder created here that still holds only the lock file when the
-    block ends (a start that failed) is removed again.
+    pid that holds it. When the block ends without a ``sweep.json`` in the folder (a start that
+    failed, a folder that is no sweep's) the lock file is removed, and so is a folder created here
+    that is empty again.
     """
     out = Path(out)
     if out.exists() and not out.is_dir():
@@ -419,9 +420,10 @@ def locked(out: Path) -> Iterator[None]:
         yield
     finally:
         try:
-            if created and folder_is_empty(out):
+            if not (out / SWEEP_JSON).exists():
                 path.unlink(missing_ok=True)
-                out.rmdir()
+                if created and not any(out.iterdir()):
+                    out.rmdir()
         except OSError:
             pass
         finally:
