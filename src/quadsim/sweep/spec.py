@@ -18,7 +18,8 @@ A sweep is a base scenario plus variations of scenario keys::
     group = "g"                   # optional: grid axes of one group are zipped (equal lengths)
 
 Runs: the grid points (the product of the groups, each group zipped) crossed with ``n_runs``
-random draws; ``run_id = grid_point * n_runs + draw``. Run ``i`` draws its random values from
+random draws; ``run_id = grid_point * n_runs + draw``; at most :data:`MAX_RUNS` in all (checked
+when the file is read, without building the grid). Run ``i`` draws its random values from
 ``numpy.random.default_rng(seed_i)`` with ``seed_i = SeedSequence(seed, spawn_key=(i,))``
 (the ``i``-th child of ``SeedSequence(seed).spawn``) reduced to a 63-bit integer: it depends on
 ``(seed, i)`` only, so every run is reproducible on its own and the ``seed`` column is enough to
@@ -58,7 +59,7 @@ DISTRIBUTION_PARAMS: dict[str, tuple[str, ...]] = {
     "choice": ("values",),
 }
 _OPTIONAL_PARAMS = {"choice": ("weights",)}
-#: Largest sweep accepted (runs).
+#: Largest sweep accepted: runs in all (draws per grid point times grid points).
 MAX_RUNS = 10_000_000
 #: Mask of the 63-bit per-run seeds (they fit a signed 64-bit Parquet column).
 SEED_MASK = (1 << 63) - 1
