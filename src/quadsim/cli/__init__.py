@@ -9,13 +9,15 @@ nothing below ``cli`` imports it.
 
 Exit codes: 0 success, 2 bad input (one line on stderr naming the key and the reason, nothing
 written), 3 the run stopped early (diverged or singular; rows so far are kept), 4 a closed-loop run
-violated a limit of its ``[limits]`` table (files written), 1 internal error, 130 interrupted.
+violated a limit of its ``[limits]`` table (files written), 1 internal error, 130 interrupted
+(Ctrl-C or SIGTERM; an output being written is left as it was, see :mod:`quadsim.io.outdir`).
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import signal
 import sys
 
 EXIT_OK, EXIT_INTERNAL, EXIT_INPUT, EXIT_STOPPED, EXIT_LIMITS = 0, 1, 2, 3, 4
@@ -57,10 +59,24 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def _on_sigterm(signum, frame) -> None:
+    raise KeyboardInterrupt
+
+
+def _terminate_as_interrupt() -> None:
+    """SIGTERM (``kill``, a CI timeout) unwinds like Ctrl-C: staged outputs are rolled back, exit 130."""
+    try:
+        if signal.getsignal(signal.SIGTERM) is signal.SIG_DFL:
+            signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (main() called from a thread): leave it
+        pass
+
+
 def main(argv: list[str] | None = None) -> int:
     """Entry point of the ``quadsim`` console script."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    _terminate_as_interrupt()
     try:
         if getattr(args, "handler", None) is not None:
             return args.handler(args)

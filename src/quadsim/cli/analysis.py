@@ -12,7 +12,6 @@ from __future__ import annotations
 import argparse
 import math
 import sys
-from pathlib import Path
 
 from quadsim.cli import EXIT_OK, InputError, fail
 
@@ -144,20 +143,34 @@ def _solve_trim(args, params, frame):
 
 
 def _emit(text: str, out: str | None) -> None:
-    if out:
-        Path(out).write_text(text)
+    if out:  # atomically, holding the file's lock (quadsim.io.outdir)
+        from quadsim.io.outdir import write_file
+
+        write_file(out, text, key="-o")
     else:
         sys.stdout.write(text)
+
+
+def _check_out(args) -> None:
+    """Refuse a bad ``-o`` (and ``--plots``) before the work, not after it."""
+    from quadsim.io.outdir import check_file, check_folder
+
+    if getattr(args, "out", None):
+        check_file(args.out, "-o")
+    if getattr(args, "plots", None):
+        check_folder(args.plots, "--plots")
 
 
 def _guard(fn):
     """``fn(args) -> int`` with bad input (option, scenario key, ``-o`` file) as one error line, exit 2."""
     def run(args) -> int:
         from quadsim.io.errors import ScenarioError
+        from quadsim.io.outdir import OutputError
 
         try:
+            _check_out(args)
             return fn(args)
-        except (InputError, ScenarioError) as exc:
+        except (InputError, ScenarioError, OutputError) as exc:
             return fail(exc)
         except OSError as exc:
             return fail(f"-o: {exc.strerror or exc}")
@@ -213,8 +226,10 @@ def linearize_command(args) -> int:
         validity = validity_limits(params, op)
     if args.plots:
         from quadsim.analysis.plots import write_standard_plots
+        from quadsim.io.outdir import staged_output
 
-        write_standard_plots(lm, Path(args.plots))
+        with staged_output(args.plots, key="--plots", owns=("bode.png", "step.png")) as stage:
+            write_standard_plots(lm, stage)
     _emit(format_linear_model(lm, op, frame, args.form, args.inputs, args.motor_lag, validity, args.format),
           args.out)
     return EXIT_OK

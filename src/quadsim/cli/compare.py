@@ -13,7 +13,7 @@ def register(subparsers) -> None:
     """Add ``compare``."""
     p = subparsers.add_parser("compare", help="fly one closed-loop scenario with each built-in controller: one figure, one table")
     p.add_argument("scenario", help="a closed-loop scenario TOML file or built-in name (e.g. compare-figure8)")
-    p.add_argument("-o", "--out", help="output folder (default: out/compare-NAME)")
+    p.add_argument("-o", "--out", help="output folder, replaced as a whole (default: out/compare-NAME)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a scenario key (repeatable)")
     p.add_argument("--controllers", default="pid,lqr,geometric", help="comma-separated (default: pid,lqr,geometric)")
@@ -35,13 +35,16 @@ def compare_command(args) -> int:
             raise ScenarioError("controller", "missing: compare needs a closed-loop scenario ([controller], [reference])")
     except ScenarioError as exc:
         return fail(exc)
+    from quadsim.io.outdir import OutputError, default_folder
     from quadsim.viz.compare import compare_controllers
 
-    out = Path(args.out) if args.out else Path("out") / f"compare-{scenario.name or Path(args.scenario).stem}"
+    out = Path(args.out) if args.out else default_folder(scenario.name, Path(args.scenario).stem, prefix="compare-")
     try:
         done = compare_controllers(args.scenario, out, kinds=kinds, overrides=args.overrides)
-    except ScenarioError as exc:
+    except (ScenarioError, OutputError) as exc:
         return fail(exc)
+    except OSError as exc:
+        return fail(f"-o: cannot write {out}: {exc.strerror or exc} (nothing written; {out} left as it was)")
     print(done["markdown"].read_text(), end="")
     print(f"-> {done['figure']}, {done['markdown']}, {done['csv']}")
     return EXIT_OK

@@ -5,7 +5,7 @@ from __future__ import annotations
 import sys
 from pathlib import Path
 
-from quadsim.cli import EXIT_LIMITS, EXIT_OK, EXIT_STOPPED, fail
+from quadsim.cli import EXIT_INTERRUPTED, EXIT_LIMITS, EXIT_OK, EXIT_STOPPED, fail
 from quadsim.viz.plots import FIGURE_FORMATS
 
 
@@ -13,7 +13,8 @@ def register(subparsers) -> None:
     """Add ``fly`` and ``examples``."""
     fly = subparsers.add_parser("fly", help="simulate a scenario and write trajectory, summary and figures")
     fly.add_argument("scenario", help="a scenario TOML file or a built-in name (see 'quadsim examples')")
-    fly.add_argument("-o", "--out", help="output folder (default: out/NAME)")
+    fly.add_argument("-o", "--out", help="output folder, replaced as a whole when the run is written "
+                                          "(default: out/NAME, NAME made a safe file name)")
     fly.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                      help="override a scenario key, e.g. --set vehicle.mass=0.7 (repeatable)")
     fly.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
@@ -50,32 +51,36 @@ def fly_command(args) -> int:
         scenario = load_scenario(args.scenario, args.overrides)
     except ScenarioError as exc:
         return fail(exc)
-    from quadsim.io.results import write_results
+    from quadsim.io.outdir import OutputError, default_folder, staged_output
+    from quadsim.io.results import write_result_files
     from quadsim.run import simulate
 
-    out = Path(args.out) if args.out else Path("out") / (scenario.name or Path(args.scenario).stem)
-    if out.exists() and not out.is_dir():
-        return fail(f"-o: {out} exists and is not a folder")
+    out = Path(args.out) if args.out else default_folder(scenario.name, Path(args.scenario).stem)
     try:
-        update, close = _progress_bar(scenario.simulation.duration, args.quiet)
-        try:
-            result = simulate(scenario, progress=update)
-        finally:
-            close()
-    except ScenarioError as exc:
+        # the folder is a transaction: staged beside OUT, committed after the last file; the lock
+        # is taken before the run, so a second writer of OUT is refused at once
+        with staged_output(out) as stage:
+            update, close = _progress_bar(scenario.simulation.duration, args.quiet)
+            try:
+                result = simulate(scenario, progress=update)
+            finally:
+                close()
+            write_result_files(result, stage)
+            if not args.no_figures:
+                from quadsim.viz.plots import write_figures
+
+                write_figures(result, stage / "figures", fmt=args.figures)
+            if args.report:
+                from quadsim.viz.report import REPORT_NAME, report_html
+
+                (stage / REPORT_NAME).write_text(report_html(result), encoding="utf-8")
+    except (ScenarioError, OutputError) as exc:
         return fail(exc)
-    try:
-        write_results(result, out)
-        if not args.no_figures:
-            from quadsim.viz.plots import write_figures
-
-            write_figures(result, out / "figures", fmt=args.figures)
-        if args.report:
-            from quadsim.viz.report import write_report
-
-            write_report(result, out)
     except OSError as exc:
-        return fail(f"-o: cannot write {out}: {exc.strerror or exc}")
+        return fail(f"-o: cannot write {out}: {exc.strerror or exc} (nothing written; {out} left as it was)")
+    except KeyboardInterrupt:
+        print(f"quadsim: interrupted ({out} left as it was)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if not args.quiet:
         f = result.final_state()
         print(f"{result.status.label}: t = {f['t']:.6g} s, position ({f['x']:.6g}, {f['y']:.6g}, {f['z']:.6g}) m "

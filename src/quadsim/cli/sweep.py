@@ -44,6 +44,7 @@ def register(subparsers) -> None:
 def sweep_command(args) -> int:
     """Handler of ``quadsim sweep``; returns the exit code."""
     from quadsim.io.errors import ScenarioError
+    from quadsim.io.outdir import OutputError, check_folder, default_folder
     from quadsim.sweep.spec import SweepError, load_sweep
 
     if args.workers is not None and args.workers < 1:
@@ -76,7 +77,11 @@ def sweep_command(args) -> int:
             return fail(exc if exc.key == where or exc.key.startswith(where) else f"{where}: {exc}")
         except ScenarioError as exc:
             return fail(exc)
-        out = Path(args.out) if args.out else Path("out") / (sweep.spec.name or Path(args.sweep).stem)
+        out = Path(args.out) if args.out else default_folder(sweep.spec.name, Path(args.sweep).stem)
+    try:  # a file, a parent that is a file or cannot be created: one line, nothing written
+        check_folder(out, "-o" if args.out or sweep is not None else "OUT")
+    except OutputError as exc:
+        return fail(exc)
     return _run(sweep, out, args)
 
 

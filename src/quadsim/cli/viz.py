@@ -30,20 +30,22 @@ def register(subparsers) -> None:
 
 def report_command(args) -> int:
     """``quadsim report OUT [-o FILE.html]``: write the report; 0, or 2 on bad input."""
+    from quadsim.io.outdir import OutputError, check_file
     from quadsim.io.results import RunFileError, read_results
     from quadsim.viz.report import write_report, write_report_file
 
     try:
-        run = read_results(args.out)
+        if args.output:
+            check_file(args.output, "-o")  # before reading the run: a bad target is refused at once
+            path = write_report_file(read_results(args.out), args.output)
+        else:  # into the run folder, holding its lock (not while a 'quadsim fly' replaces it)
+            path = write_report(args.out)
     except RunFileError as exc:
         return fail(f"{exc.what}: {exc.reason}")
-    if args.output:
-        path = Path(args.output)
-        if path.is_dir():
-            return fail(f"-o: {path} is a folder; give a file name")
-        write_report_file(run, path)
-    else:
-        path = write_report(run)
+    except OutputError as exc:
+        return fail(exc)
+    except OSError as exc:
+        return fail(f"{'-o' if args.output else 'OUT'}: cannot write: {exc.strerror or exc} (nothing written)")
     print(f"wrote {path}")
     return EXIT_OK
 
@@ -55,16 +57,20 @@ def view_command(args, stop: threading.Event | None = None) -> int:
     standalone file and returns. 0 on success, 2 on bad input (unreadable run folder, port in
     use or out of range).
     """
-    from quadsim.viz.replay import ReplayServer, export_replay
+    from quadsim.io.outdir import OutputError, check_file
     from quadsim.io.results import RunFileError, read_results
+    from quadsim.viz.replay import ReplayServer, export_replay
 
     try:
+        if args.export:
+            check_file(args.export, "--export")  # before reading the runs
         runs = [read_results(o) for o in args.outs]
         if args.export:
             target = Path(args.export)
-            if target.is_dir():
-                return fail(f"--export: {target} is a folder; give a file name")
-            export_replay(runs, target)
+            try:
+                export_replay(runs, target)
+            except OSError as exc:
+                return fail(f"--export: cannot write {target}: {exc.strerror or exc} (nothing written)")
             print(f"wrote {target}")
             return EXIT_OK
         if not 0 <= args.port <= 65535:
@@ -75,6 +81,8 @@ def view_command(args, stop: threading.Event | None = None) -> int:
             return fail(f"--port: {args.port}: {exc.strerror or exc}")
     except RunFileError as exc:
         return fail(f"{exc.what}: {exc.reason}")
+    except OutputError as exc:
+        return fail(exc)
     server.start()
     print(f"serving at {server.url.rstrip('/')} (Ctrl-C to stop)", flush=True)
     try:

@@ -6,8 +6,10 @@ u, v, w, roll, pitch, yaw, qw, qx, qy, qz, p, q, r, omega_1 .. omega_N`` in the 
 (``summary["frame"]``), SI units; a closed-loop run adds ``x_ref, y_ref, z_ref, yaw_ref`` and
 ``summary["metrics"]``.
 
-Each file is written to a temporary name beside its target and renamed into place, so an
-interrupted write never leaves a half-written file under its final name.
+:func:`write_results` writes a folder as one transaction (:func:`quadsim.io.outdir.staged_output`):
+a reused folder never keeps files of an earlier run, and a failed or interrupted write leaves the
+earlier result as it was. The single-file writers write through a temporary name and a rename
+(:func:`quadsim.io.outdir.staged_file`).
 """
 
 from __future__ import annotations
@@ -15,12 +17,12 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from quadsim.integrate.status import RunStatus
+from quadsim.io.outdir import staged_file, staged_output, write_file
 from quadsim.sim.fly import REF_UNITS
 from quadsim.sim.result import COLUMN_DOC, STATE_COLUMNS, SensorTable, SimResult
 from quadsim.sim.sensors import IMU_UNITS, MOCAP_UNITS
@@ -33,19 +35,15 @@ SENSOR_UNITS = {"imu": IMU_UNITS, "mocap": MOCAP_UNITS}
 
 
 def _atomic_write(path: Path, write) -> None:
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    os.close(fd)
-    try:
-        write(Path(tmp))
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    # no lock: these write inside a folder the caller owns (a staging folder of write_results)
+    with staged_file(path, lock=False) as tmp:
+        write(tmp)
 
 
 def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` (UTF-8) to ``path`` through a temporary file and a rename."""
-    _atomic_write(Path(path), lambda tmp: tmp.write_text(text, encoding="utf-8"))
+    """Write ``text`` (UTF-8) to ``path`` through a temporary file and a rename, holding the
+    file's lock (:func:`quadsim.io.outdir.write_file`)."""
+    write_file(path, text)
 
 
 def _arrow_table(result: SimResult):
@@ -93,14 +91,33 @@ def write_summary(result: SimResult, path: Path) -> None:
 
 
 def write_results(result: SimResult, out_dir) -> list[Path]:
-    """Write the result files of ``result`` into ``out_dir`` (created if needed); figures are the
-    caller's (:func:`quadsim.viz.plots.write_figures`): writing a result never draws.
+    """Write the result files of ``result`` as the folder ``out_dir``, in one transaction.
+
+    The files are written into a staging folder that then replaces ``out_dir`` in one step
+    (:func:`quadsim.io.outdir.staged_output`): files of an earlier run in ``out_dir`` are gone
+    (write figures and reports after this, not before), and on an error or interrupt ``out_dir``
+    is left as it was. Figures are the caller's (:func:`quadsim.viz.plots.write_figures`): writing
+    a result never draws.
 
     Files: ``trajectory.csv``, ``trajectory.parquet``, ``sensors.csv`` (IMU) and
-    ``sensors_mocap.csv`` when the run has sensors, and ``summary.json`` last. Returns their paths.
+    ``sensors_mocap.csv`` when the run has sensors, and ``summary.json``. Returns their paths.
+
+    Raises
+    ------
+    OutputError
+        ``out_dir`` is a file, holds files a run folder does not have, is being written by another
+        process, or cannot be created.
     """
+    with staged_output(out_dir) as stage:
+        names = [p.name for p in write_result_files(result, stage)]
+    return [Path(out_dir) / n for n in names]
+
+
+def write_result_files(result: SimResult, out_dir) -> list[Path]:
+    """The files of :func:`write_results` written into the existing folder ``out_dir`` as they are
+    (no staging, no lock): for a folder the caller owns, e.g. the staging folder of
+    :func:`quadsim.io.outdir.staged_output`. Returns their paths."""
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
     paths = [out / "trajectory.csv", out / "trajectory.parquet"]
     table = _arrow_table(result)
     write_csv(result, paths[0], table)

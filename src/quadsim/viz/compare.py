@@ -12,12 +12,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from quadsim.io.outdir import staged_output
 from quadsim.io.scenario import load_scenario
 from quadsim.run import simulate
 
 if TYPE_CHECKING:
     from quadsim.sim.result import SimResult
 
+#: What a comparison folder holds.
+COMPARE_FOLDER = ("comparison.md", "comparison.csv", "comparison.png")
 #: The metrics of the table, with their units.
 METRICS = (("rms_position_error", "m"), ("max_position_error", "m"), ("final_position_error", "m"),
            ("max_tilt_deg", "deg"), ("saturation_time", "s"), ("control_effort", "rad/s"))
@@ -33,7 +36,9 @@ def compare_controllers(source: str | Path | dict[str, Any], out_dir: str | Path
     source : str, Path or dict
         A closed-loop scenario: TOML path, built-in name (e.g. ``compare-figure8``) or raw data.
     out_dir : str or Path
-        Folder to write into (created if needed).
+        The folder of the comparison, written as one transaction
+        (:func:`quadsim.io.outdir.staged_output`): it replaces an earlier comparison there, and an
+        error or interrupt leaves that as it was.
     kinds : tuple of str
         Controller types (``pid``, ``lqr``, ``geometric``), in the order of the table.
     overrides : list of str
@@ -50,23 +55,26 @@ def compare_controllers(source: str | Path | dict[str, Any], out_dir: str | Path
     ------
     ScenarioError
         The scenario or an override is invalid (naming the key).
+    OutputError
+        ``out_dir`` is a file, holds other files, is being written, or cannot be created.
     """
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    results = {k: simulate(load_scenario(source, list(overrides) + [f'controller.type="{k}"'])) for k in kinds}
-    header = ["controller", "status"] + [f"{k} [{u}]" for k, u in METRICS]
-    rows = [[k, r.status.label] + [f"{r.metrics[m]:.6g}" for m, _ in METRICS] for k, r in results.items()]
-    md = "| " + " | ".join(header) + " |\n|" + "---|" * len(header) + "\n"
-    md += "".join("| " + " | ".join(row) + " |\n" for row in rows)
-    (out / "comparison.md").write_text(md)
-    (out / "comparison.csv").write_text(",".join(header) + "\n" + "".join(",".join(r) + "\n" for r in rows))
-    fig_path = out / "comparison.png"
-    _comparison_figure(results, fig_path)
-    return {"results": results, "figure": fig_path, "markdown": out / "comparison.md", "csv": out / "comparison.csv"}
+    with staged_output(out, owns=COMPARE_FOLDER) as stage:
+        results = {k: simulate(load_scenario(source, list(overrides) + [f'controller.type="{k}"'])) for k in kinds}
+        header = ["controller", "status"] + [f"{k} [{u}]" for k, u in METRICS]
+        rows = [[k, r.status.label] + [f"{r.metrics[m]:.6g}" for m, _ in METRICS] for k, r in results.items()]
+        md = "| " + " | ".join(header) + " |\n|" + "---|" * len(header) + "\n"
+        md += "".join("| " + " | ".join(row) + " |\n" for row in rows)
+        (stage / "comparison.md").write_text(md)
+        (stage / "comparison.csv").write_text(",".join(header) + "\n" + "".join(",".join(r) + "\n" for r in rows))
+        _comparison_figure(results, stage / "comparison.png")
+    return {"results": results, "figure": out / "comparison.png", "markdown": out / "comparison.md",
+            "csv": out / "comparison.csv"}
 
 
 def _comparison_figure(results: dict[str, SimResult], path: Path) -> None:
     from quadsim.viz.plots import _plt
+    from quadsim.viz.series import short_label
 
     plt = _plt()
     first = next(iter(results.values()))
@@ -94,7 +102,8 @@ def _comparison_figure(results: dict[str, SimResult], path: Path) -> None:
     axes[2].set_ylabel("rotor speed [rad/s]")
     axes[2].legend(fontsize="x-small", ncol=3)
     axes[2].set_title("rotor speed range")
-    fig.suptitle(first.scenario.get("description") or first.scenario.get("name") or "controller comparison")
+    fig.suptitle(short_label(first.scenario.get("description") or first.scenario.get("name")
+                             or "controller comparison").replace("$", r"\$"))
     fig.tight_layout()
     fig.savefig(path, dpi=110)
     plt.close(fig)

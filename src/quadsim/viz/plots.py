@@ -10,8 +10,11 @@ panels of :mod:`quadsim.viz.series`, shared with the HTML report). Formats: PNG 
 
 from __future__ import annotations
 
+import os
+import sys
 from pathlib import Path
 
+from quadsim.io.outdir import staged_file
 from quadsim.io.results import as_result
 from quadsim.sim.result import SimResult
 from quadsim.viz.series import WORLD_AXES, Panel, panels, title
@@ -57,6 +60,11 @@ def _style() -> dict:
     return {**STYLE, "axes.prop_cycle": cycler(color=COLORS)}
 
 
+def _plain(text: str) -> str:
+    """``text`` drawn as it is: a ``$`` in a scenario name must not start matplotlib mathtext."""
+    return text.replace("$", r"\$")
+
+
 def _panel_figure(plt, run: SimResult, panel: Panel):
     n = len(panel.rows)
     height = 2.0 + 1.6 * n if n > 1 else 3.6
@@ -72,7 +80,7 @@ def _panel_figure(plt, run: SimResult, panel: Panel):
         if len(row.series) > 1:
             ax.legend(ncols=min(len(row.series), 4), loc="best")
     axes[-1, 0].set_xlabel("t [s]")
-    fig.suptitle(title(run, panel.title))
+    fig.suptitle(_plain(title(run, panel.title)))
     return fig
 
 
@@ -94,7 +102,7 @@ def _path_figure(plt, run: SimResult):
     if fr == "NED":
         ax.invert_zaxis()  # down is down on the page
     ax.legend()
-    fig.suptitle(title(run, f"3D path, {fr}"))
+    fig.suptitle(_plain(title(run, f"3D path, {fr}")))
     return fig
 
 
@@ -151,11 +159,17 @@ def write_figures(result, folder, fmt: str = "png") -> list[Path]:
 
         global _FORK_SPECS
         _FORK_SPECS = (specs, folder, fmt)
+        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork"),
+                                   initializer=_worker_init, initargs=(os.getpid(),))
         try:
-            with ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork")) as pool:
-                return list(pool.map(_render_forked, range(len(specs))))
+            paths = list(pool.map(_render_forked, range(len(specs))))
+        except BaseException:  # Ctrl-C or a failed figure: drop the queued figures, do not render them
+            pool.shutdown(wait=True, cancel_futures=True)
+            raise
         finally:
             _FORK_SPECS = None
+        pool.shutdown(wait=True)
+        return paths
     return [_render(plt, stem, build, folder, fmt) for stem, build in specs]
 
 
@@ -163,10 +177,25 @@ def write_figures(result, folder, fmt: str = "png") -> list[Path]:
 _FORK_SPECS = None
 
 
+def _worker_init(parent: int) -> None:
+    """A figure worker dies with its parent (Linux ``PR_SET_PDEATHSIG``): a killed run leaves no
+    worker writing into its folder or holding its output lock."""
+    if not sys.platform.startswith("linux"):
+        return
+    import ctypes
+    import signal
+
+    try:
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG
+    except (OSError, AttributeError):
+        return
+    if os.getppid() != parent:  # the parent died before the call
+        os._exit(1)
+
+
 def _jobs(n_figures: int) -> int:
     """Worker processes for ``n_figures`` figures: the cores there are, where fork exists."""
     import multiprocessing
-    import os
 
     if os.environ.get("QUADSIM_FIGURE_JOBS"):
         return max(1, int(os.environ["QUADSIM_FIGURE_JOBS"]))
@@ -182,16 +211,15 @@ def _render_forked(index: int) -> Path:
 
 
 def _render(plt, stem: str, build, folder: Path, fmt: str) -> Path:
-    """Build one figure and write it atomically (temporary name, then rename)."""
+    """Build one figure and write it atomically (a temporary name of its own, then a rename)."""
+    path = folder / f"{stem}.{fmt}"
     with plt.rc_context(_style()):
         fig = build(plt)
-        path = folder / f"{stem}.{fmt}"
-        tmp = folder / f".{stem}.tmp.{fmt}"
         try:
-            fig.savefig(tmp, dpi=_DPI, format=fmt, metadata=_metadata(fmt))
+            with staged_file(path, lock=False) as tmp:
+                fig.savefig(tmp, dpi=_DPI, format=fmt, metadata=_metadata(fmt))
         finally:
             plt.close(fig)
-    tmp.replace(path)
     return path
 
 

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from quadsim.viz.plots import COLORS
-from quadsim.io.results import write_text_atomic
+from quadsim.io.outdir import check_file, output_lock, write_file
 from quadsim.io.results import as_result
 from quadsim.sim.result import SimResult
 from quadsim.viz.series import WORLD_AXES, Panel, panels, title
@@ -195,7 +195,9 @@ def report_html(run) -> str:
 
 
 def write_report(run, out_dir=None) -> Path:
-    """Write ``report.html`` for a run.
+    """Write ``report.html`` for a run, atomically (a temporary file and a rename), holding the
+    folder's output lock (:func:`quadsim.io.outdir.output_lock`), so it never lands in a folder
+    that a ``quadsim fly`` is replacing.
 
     Parameters
     ----------
@@ -213,21 +215,26 @@ def write_report(run, out_dir=None) -> Path:
     ------
     RunFileError
         ``run`` is a folder that cannot be read.
+    OutputError
+        The folder is being written by another process, or cannot be written.
     ValueError
         No ``out_dir`` and the run has no folder.
     """
+    if out_dir is None and not isinstance(run, SimResult):  # the run's own folder: read and write under its lock
+        with output_lock(run, "report"):
+            data = as_result(run)
+            return write_file(Path(run) / REPORT_NAME, report_html(data), lock=False)
     data = as_result(run)
     folder = Path(out_dir) if out_dir is not None else data.folder
     if folder is None:
         raise ValueError("out_dir is required for a run that was not read from a folder")
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / REPORT_NAME
-    write_text_atomic(path, report_html(data))
-    return path
+    with output_lock(folder, "report"):
+        return write_file(folder / REPORT_NAME, report_html(data), lock=False)
 
 
 def write_report_file(run, path) -> Path:
-    """Write the report of ``run`` to the file ``path`` (its folder is created if needed).
+    """Write the report of ``run`` to the file ``path`` atomically, holding its lock (its folder is
+    created if needed; :func:`quadsim.io.outdir.write_file`).
 
     Parameters
     ----------
@@ -241,8 +248,5 @@ def write_report_file(run, path) -> Path:
     Path
         ``path``.
     """
-    path = Path(path)
-    text = report_html(run)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(path, text)
-    return path
+    check_file(path)
+    return write_file(path, report_html(run))

@@ -110,7 +110,20 @@ def _tracking(run: SimResult) -> list[Panel]:
             Panel("tracking_error", f"tracking error, {fr}", tuple(err_rows))]
 
 
+#: Longest user text (scenario name, description) put in a figure title [characters].
+LABEL_MAX = 80
+
+
+def short_label(text: object, limit: int = LABEL_MAX) -> str:
+    """User text for a figure title: on one line (control characters escaped), at most ``limit``
+    characters (cut with an ellipsis); a very long name made text layout take minutes."""
+    from quadsim.io.errors import one_line
+
+    line = one_line(str(text)[:4 * limit])
+    return line if len(line) <= limit else line[:limit - 1] + "\u2026"
+
+
 def title(run: SimResult, what: str) -> str:
-    """Figure title: scenario name, what, and the status of a run that stopped early."""
+    """Figure title: scenario name (:func:`short_label`), what, and the status of a run that stopped early."""
     tail = "" if run.completed else f" ({run.status.label})"
-    return f"{run.name}: {what}{tail}"
+    return f"{short_label(run.name)}: {what}{tail}"

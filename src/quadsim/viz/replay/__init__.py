@@ -28,7 +28,7 @@ from typing import Any, Iterable
 
 import numpy as np
 
-from quadsim.io.results import write_text_atomic
+from quadsim.io.outdir import check_file, write_file
 from quadsim.io.results import as_result
 from quadsim.sim.result import REF_POSITION, SimResult
 from quadsim.viz.geometry import vehicle_geometry
@@ -197,7 +197,8 @@ def export_replay(runs, path, max_samples: int = MAX_SAMPLES) -> Path:
     runs : run folder path, SimResult, or a sequence of them
         The flights.
     path : str or Path
-        The HTML file to write (its folder is created if needed).
+        The HTML file to write, atomically and holding its lock (its folder is created if
+        needed; :func:`quadsim.io.outdir.write_file`).
     max_samples : int, optional
         Most samples per run.
 
@@ -205,12 +206,15 @@ def export_replay(runs, path, max_samples: int = MAX_SAMPLES) -> Path:
     -------
     Path
         ``path``.
+
+    Raises
+    ------
+    OutputError
+        ``path`` is a folder, its folder cannot be created, or another process is writing it.
     """
-    path = Path(path)
+    check_file(path, "--export")  # before the work: a bad target is refused at once
     text = replay_html(runs, standalone=True, max_samples=max_samples)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    write_text_atomic(path, text)
-    return path
+    return write_file(path, text, key="--export")
 
 
 class ReplayServer:
