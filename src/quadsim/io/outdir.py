@@ -72,7 +72,8 @@ def safe_name(name: object, fallback: str = "run") -> str:
     """``name`` as one safe file-name component (the default output folder ``out/NAME``).
 
     Unicode is NFC-normalised; every run of characters other than letters, digits, ``.``, ``_``
-    and ``-`` (path separators, spaces, control characters, ...) becomes one ``_``; leading and
+    and ``-`` (path separators, spaces, control characters, ...) becomes ``_``, and a run of
+    punctuation around such a ``_`` shrinks to it (``a/../b`` is ``a_b``); leading and
     trailing ``.``, ``_`` and ``-`` are dropped (no hidden files, no ``..``, nothing that reads as
     an option); the result is cut to :data:`NAME_MAX` characters; a Windows device name (``CON``,
     ``NUL``, ...) gets a trailing ``_``. An empty result is ``fallback`` (sanitised the same way).
@@ -81,7 +82,8 @@ def safe_name(name: object, fallback: str = "run") -> str:
     ('x', 'etc_passwd', 'my_run_1')
     """
     text = unicodedata.normalize("NFC", str(name if name is not None else ""))
-    text = re.sub(r"[^\w.\-]+|_+", "_", text, flags=re.UNICODE)
+    text = re.sub(r"[^\w.\-]+", "_", text)
+    text = re.sub(r"[._-]*_[._-]*", "_", text)  # "a/../b" -> "a_b", not "a_.._b"
     text = text.strip("._-")[:NAME_MAX].rstrip("._-")
     if text.split(".")[0].upper() in _WINDOWS_RESERVED:
         text += "_"
@@ -106,6 +108,9 @@ def _absolute(target, key: str) -> Path:
     path = Path(os.path.realpath(os.path.abspath(text)))
     if path.name in ("", ".", ".."):
         raise OutputError(key, f"{text}: give a folder or file name, not the root or '..'")
+    with contextlib.suppress(OSError):
+        if Path.cwd().resolve().is_relative_to(path):
+            raise OutputError(key, f"{text} is the current folder or holds it; give a folder inside it")
     return path
 
 
