@@ -324,8 +324,7 @@ def _commit_folder(stage: Path, path: Path) -> None:
     _delete(old)
 
 
-@contextlib.contextmanager
-def staged_output(target, key: str = "-o", owns: Iterable[str] = RUN_FOLDER) -> Iterator[Path]:
+def staged_output(target, key: str = "-o", owns: Iterable[str] = RUN_FOLDER):
     """Write a folder as one transaction: yields an empty staging folder; on a normal exit it
     replaces ``target`` in one step, on an exception it is deleted and ``target`` is untouched.
 
@@ -346,25 +345,43 @@ def staged_output(target, key: str = "-o", owns: Iterable[str] = RUN_FOLDER) -> 
         ``target`` is a file, holds other files, is being written by another process, or its
         folder cannot be created or written (nothing is written).
     """
+    def refuse_foreign(path: Path, shown: str) -> None:
+        foreign = _owned(path, tuple(owns)) if path.is_dir() else []
+        if foreign:
+            listed = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
+            raise OutputError(key, f"{shown} holds files this command does not write ({listed}); "
+                                   "it would replace them: choose a new or empty folder")
+
+    return _transaction(target, key, check_folder, True, refuse_foreign, _make_stage, _commit_folder)
+
+
+def _make_stage(path: Path) -> Path:
+    stage = path.parent / f".{path.name}.stage-{secrets.token_hex(4)}"
+    stage.mkdir(0o777)  # the umask applies
+    return stage
+
+
+@contextlib.contextmanager
+def _transaction(target, key: str, check, lock, before, make, commit) -> Iterator[Path]:
+    """The one transaction of :func:`staged_output` and :func:`staged_file`: ``check`` the target,
+    create missing parents, take the lock (``lock``: True the target's, a path that one's, False
+    none), ``before(path, shown)`` under the lock, ``make(path)`` a fresh staging entry (raises
+    FileExistsError on a name clash), yield it, ``commit(new, path)`` with SIGINT/SIGTERM held;
+    on an exception delete the staging entry and the parents created."""
     path = _absolute(target, key)
     shown = str(target)
-    check_folder(target, key)
+    check(target, key)
     created = _make_parents(path, shown, key)
     try:
-        with output_lock(path, key):
-            if path.is_dir():
-                foreign = _owned(path, tuple(owns))
-                if foreign:
-                    listed = ", ".join(foreign[:3]) + (f" and {len(foreign) - 3} more" if len(foreign) > 3 else "")
-                    raise OutputError(key, f"{shown} holds files this command does not write ({listed}); "
-                                           "it would replace them: choose a new or empty folder")
-            stage = _new_stage(path, shown, key)
+        with output_lock(path if lock is True else lock, key) if lock else contextlib.nullcontext():
+            before(path, shown)
+            new = _fresh(path, shown, key, make)
             try:
-                yield stage
+                yield new
                 with _signals_held():
-                    _commit_folder(stage, path)
+                    commit(new, path)
             except BaseException:
-                _delete(stage)
+                _delete(new)
                 raise
     except BaseException:
         if not path.exists():
@@ -372,12 +389,10 @@ def staged_output(target, key: str = "-o", owns: Iterable[str] = RUN_FOLDER) -> 
         raise
 
 
-def _new_stage(path: Path, shown: str, key: str) -> Path:
+def _fresh(path: Path, shown: str, key: str, make) -> Path:
     for _ in range(100):
-        stage = path.parent / f".{path.name}.stage-{secrets.token_hex(4)}"
         try:
-            stage.mkdir(0o777)  # the umask applies
-            return stage
+            return make(path)
         except FileExistsError:
             continue
         except OSError as exc:
@@ -385,8 +400,7 @@ def _new_stage(path: Path, shown: str, key: str) -> Path:
     raise OutputError(key, f"{shown}: no free staging name")
 
 
-@contextlib.contextmanager
-def staged_file(target, key: str = "-o", lock: bool | str | Path = True) -> Iterator[Path]:
+def staged_file(target, key: str = "-o", lock: bool | str | Path = True):
     """Write one file as a transaction: yields a new empty temporary file beside ``target``
     (``.NAME.XXXXXXXX.tmp``, created with the user's umask) to write; on a normal exit it
     replaces ``target`` (:func:`os.replace`), on an exception it is deleted.
@@ -400,39 +414,13 @@ def staged_file(target, key: str = "-o", lock: bool | str | Path = True) -> Iter
     OutputError
         ``target`` is a folder, is locked by another writer, or cannot be written.
     """
-    path = _absolute(target, key)
-    shown = str(target)
-    check_file(target, key)
-    created = _make_parents(path, shown, key)
-    held = output_lock(path if lock is True else lock, key) if lock else contextlib.nullcontext()
-    try:
-        with held:
-            tmp = _new_temp(path, shown, key)
-            try:
-                yield tmp
-                with _signals_held():
-                    os.replace(tmp, path)
-            except BaseException:
-                with contextlib.suppress(FileNotFoundError):
-                    tmp.unlink()
-                raise
-    except BaseException:
-        if not path.exists():
-            _remove_parents(created)
-        raise
+    return _transaction(target, key, check_file, lock, lambda path, shown: None, _make_temp, os.replace)
 
 
-def _new_temp(path: Path, shown: str, key: str) -> Path:
-    for _ in range(100):
-        tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
-        try:
-            os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666))
-            return tmp
-        except FileExistsError:
-            continue
-        except OSError as exc:
-            raise OutputError(key, f"{shown}: cannot write into {path.parent} ({exc.strerror or exc})") from None
-    raise OutputError(key, f"{shown}: no free temporary name")
+def _make_temp(path: Path) -> Path:
+    tmp = path.parent / f".{path.name}.{secrets.token_hex(4)}.tmp"
+    os.close(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666))  # the umask applies
+    return tmp
 
 
 def write_file(target, data: str | bytes, key: str = "-o", lock: bool | str | Path = True) -> Path:

@@ -17,7 +17,7 @@ from typing import Any
 import numpy as np
 
 from quadsim.viz.plots import COLORS
-from quadsim.io.outdir import check_file, output_lock, write_file
+from quadsim.io.outdir import check_file, check_folder, output_lock, write_file
 from quadsim.io.results import as_result
 from quadsim.sim.result import SimResult
 from quadsim.viz.series import WORLD_AXES, Panel, panels, title
@@ -228,6 +228,8 @@ def write_report(run, out_dir=None) -> Path:
     folder = Path(out_dir) if out_dir is not None else data.folder
     if folder is None:
         raise ValueError("out_dir is required for a run that was not read from a folder")
+    check_folder(folder, "report")
+    folder.mkdir(parents=True, exist_ok=True)
     with output_lock(folder, "report"):
         return write_file(folder / REPORT_NAME, report_html(data), lock=False)
 
