@@ -225,11 +225,11 @@ def linearize_command(args) -> int:
 
         validity = validity_limits(params, op)
     if args.plots:
-        from quadsim.analysis.plots import write_standard_plots
-        from quadsim.io.outdir import staged_output
+        from pathlib import Path
 
-        with staged_output(args.plots, key="--plots", owns=("bode.png", "step.png")) as stage:
-            write_standard_plots(lm, stage)
+        from quadsim.analysis.plots import write_standard_plots
+
+        write_standard_plots(lm, Path(args.plots))  # into DIR beside what is there (checked by _check_out)
     _emit(format_linear_model(lm, op, frame, args.form, args.inputs, args.motor_lag, validity, args.format),
           args.out)
     return EXIT_OK

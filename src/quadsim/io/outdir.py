@@ -374,6 +374,8 @@ def _transaction(target, key: str, check, lock, before, make, commit) -> Iterato
     created = _make_parents(path, shown, key)
     try:
         with output_lock(path if lock is True else lock, key) if lock else contextlib.nullcontext():
+            if lock and lock is not True:  # under another target's lock: repair this one's leftovers too
+                _repair(path)
             before(path, shown)
             new = _fresh(path, shown, key, make)
             try:
