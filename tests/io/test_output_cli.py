@@ -100,6 +100,7 @@ def test_a_run_killed_while_writing_leaves_the_previous_result_byte_identical(tm
     out = tmp_path / "run"
     assert _fly(["medke-6", "-o", str(out), "-q"]).returncode == 0
     rng = random.Random()
+    stopped = 0  # attempts the signal really cut short
     for attempt in range(3):
         before = _snapshot(out)
         proc = subprocess.Popen(QUADSIM + ["fly", *LONG, "-o", str(out), "-q"], stdout=subprocess.PIPE,
@@ -121,12 +122,14 @@ def test_a_run_killed_while_writing_leaves_the_previous_result_byte_identical(tm
             _consistent(out)
             continue
         assert _snapshot(out) == before, where
+        stopped += 1
         if sig == signal.SIGKILL:
             assert proc.returncode == -signal.SIGKILL
         else:
             assert proc.returncode == 130, (where, err)
             assert "interrupted" in err and "Traceback" not in err, err
             assert _litter(out) == [], where  # rolled back at once
+    assert stopped >= 1, "every run finished before its signal: nothing was tested"
     again = _fly(["medke-6", "-o", str(out), "-q", "--no-figures"])
     assert again.returncode == 0, again.stderr
     assert _litter(out) == []  # the next run on the target removed what the killed ones left
