@@ -220,7 +220,8 @@ def test_a_scenario_name_never_leads_the_output_outside_out(tmp_path, name):
     assert (folder / "summary.json").is_file() and (folder / "figures" / "position.png").is_file()
 
 
-SWEEP = 'base = "medke-6"\nn_runs = 2\n[[vary]]\nkey = "vehicle.mass"\ndistribution = "uniform"\nlow = 0.5\nhigh = 0.7\n'
+SWEEP = ('base = "medke-6"\nn_runs = 2\n[[vary]]\nkey = "vehicle.mass"\ndistribution = "uniform"\n'
+         'low = 0.5\nhigh = 0.7\n')
 
 
 @pytest.fixture

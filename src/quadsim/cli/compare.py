@@ -38,7 +38,8 @@ def compare_command(args) -> int:
     from quadsim.io.outdir import OutputError, default_folder
     from quadsim.viz.compare import compare_controllers
 
-    out = Path(args.out) if args.out else default_folder(scenario.name, Path(args.scenario).stem, prefix="compare-")
+    out = Path(args.out) if args.out else default_folder(scenario.name, Path(args.scenario).stem,
+                                                         prefix="compare-")
     try:
         done = compare_controllers(args.scenario, out, kinds=kinds, overrides=args.overrides)
     except (ScenarioError, OutputError) as exc:

@@ -161,7 +161,8 @@ def _make_parents(path: Path, shown: str, key: str) -> list[Path]:
             created.append(folder)
     except OSError as exc:
         _remove_parents(created)
-        raise OutputError(key, f"{shown}: cannot create {exc.filename or path.parent} ({exc.strerror or exc})") from None
+        where = exc.filename or path.parent
+        raise OutputError(key, f"{shown}: cannot create {where} ({exc.strerror or exc})") from None
     return created
 
 
