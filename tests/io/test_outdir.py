@@ -254,3 +254,21 @@ def test_write_results_replaces_a_reused_folder(tmp_path):
     assert sorted(paths) == sorted(out.iterdir())
     assert quadsim.read_results(out).name == "free-fall"
     assert _litter(tmp_path) == []
+
+
+def test_a_signal_during_the_commit_waits_for_it_and_the_handlers_come_back(tmp_path):
+    import signal
+    import time
+
+    target = tmp_path / "run"
+    before = signal.getsignal(signal.SIGINT)
+    with outdir._signals_held():
+        os.kill(os.getpid(), signal.SIGINT)  # Ctrl-C in the middle of the renames: no KeyboardInterrupt here
+        time.sleep(0.05)
+        with staged_output(target) as stage:
+            (stage / "summary.json").write_text("{}")
+    assert signal.getsignal(signal.SIGINT) is before
+    assert _tree(target) == {"summary.json": b"{}"}
+    with pytest.raises(KeyboardInterrupt):  # and Ctrl-C works again afterwards
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)

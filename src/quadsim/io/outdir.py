@@ -273,20 +273,21 @@ def _delete(path: Path) -> None:
 
 @contextlib.contextmanager
 def _signals_held() -> Iterator[None]:
-    """Defer SIGINT and SIGTERM over a commit; one that arrived meanwhile is dropped (the run is done)."""
-    sigs = {signal.SIGINT, signal.SIGTERM}
-    try:
-        old = signal.pthread_sigmask(signal.SIG_BLOCK, sigs)
-    except (AttributeError, OSError, ValueError):
+    """Defer SIGINT and SIGTERM over a commit (a few renames): one that arrives meanwhile is
+    dropped, the run being complete. Python runs signal handlers in the main thread only, so the
+    handlers are swapped (in the main thread; elsewhere a commit runs as it is)."""
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
         yield
         return
+    old = {s: signal.signal(s, lambda signum, frame: None) for s in (signal.SIGINT, signal.SIGTERM)}
     try:
         yield
     finally:
-        with contextlib.suppress(AttributeError, OSError):
-            while signal.sigtimedwait(sigs, 0) is not None:
-                pass
-        signal.pthread_sigmask(signal.SIG_SETMASK, old)
+        for s, handler in old.items():
+            if handler is not None:
+                signal.signal(s, handler)
 
 
 def _exchange(a: Path, b: Path) -> bool:
