@@ -59,6 +59,21 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def interrupted(exc: BaseException) -> bool:
+    """True if ``exc`` is, or was caused by, a KeyboardInterrupt (Ctrl-C or SIGTERM).
+
+    Python wraps an exception raised while a class is created (``__set_name__``, as matplotlib's
+    import does) in a RuntimeError; the interrupt is then its cause.
+    """
+    seen = set()
+    while exc is not None and id(exc) not in seen:
+        if isinstance(exc, KeyboardInterrupt):
+            return True
+        seen.add(id(exc))
+        exc = exc.__cause__ or exc.__context__
+    return False
+
+
 def _on_sigterm(signum, frame) -> None:
     raise KeyboardInterrupt
 
@@ -89,6 +104,9 @@ def main(argv: list[str] | None = None) -> int:
         sys.stderr.close()
         return EXIT_OK
     except Exception as exc:  # noqa: BLE001 - last resort: one line, no traceback
+        if interrupted(exc):  # Ctrl-C / SIGTERM wrapped by library code (e.g. a class body being imported)
+            print("quadsim: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         if os.environ.get("QUADSIM_DEBUG"):
             raise
         print(f"quadsim: internal error: {type(exc).__name__}: {exc} (set QUADSIM_DEBUG=1 for a traceback)",
