@@ -251,3 +251,17 @@ def test_nothing_below_the_cli_imports_it():
                      else [node.module or ""] if isinstance(node, ast.ImportFrom) else [])
             offenders += [f"{path.relative_to(root)}: {n}" for n in names if n == "quadsim.cli" or n.startswith("quadsim.cli.")]
     assert len(list(root.rglob("*.py"))) > 50 and offenders == []
+
+
+def test_an_interrupt_wrapped_by_library_code_counts_as_an_interrupt():
+    """Python 3.11 wraps an exception raised in ``__set_name__`` (matplotlib's import) in a RuntimeError."""
+    from quadsim.cli import interrupted
+
+    class Boom:
+        def __set_name__(self, owner, name):
+            raise KeyboardInterrupt
+
+    with pytest.raises(BaseException) as info:
+        type("Owner", (), {"attr": Boom()})
+    assert interrupted(info.value)
+    assert not interrupted(RuntimeError("plain"))
