@@ -4,6 +4,10 @@ The right-hand side is the same compiled :func:`~quadsim.integrate.fixed.plant_r
 fixed-step loops. For the quaternion form the stabilizing term
 :math:`-k(\\lVert q\\rVert^2-1)q` of spec section 3 keeps the norm at one between the output
 times (it vanishes on the unit sphere, so it does not change the solution).
+
+A run has a budget of right-hand-side evaluations (:func:`evaluation_budget`): tolerances too tight
+for the problem make the solvers take ever smaller steps, and a run that spends its budget stops
+as ``diverged`` with a reason naming ``simulation.rtol`` / ``simulation.atol``, keeping the rows so far.
 """
 
 from __future__ import annotations
@@ -19,6 +23,50 @@ from quadsim.model.state import Q_WB, AttitudeModel
 
 ADAPTIVE_METHODS = ("RK45", "DOP853", "LSODA")
 QUAT_STABILIZATION = 10.0  # 1/s, gain k of the norm-stabilizing term (spec section 3)
+#: Right-hand-side evaluations allowed per output row, and at least (see :func:`evaluation_budget`).
+EVALS_PER_ROW, EVALS_MIN = 200, 2_000_000
+
+
+def evaluation_budget(n_rows: int) -> int:
+    """Most right-hand-side evaluations of an adaptive run with ``n_rows`` output rows.
+
+    At the default tolerances (1e-10, 1e-12) the built-in scenarios need 2 to 60 evaluations per
+    1 ms row (DOP853 at rtol 1e-13 on a tumbling flight: about 90); 200 per row, and at least
+    2e6 (about a minute), leaves room for any tolerance that finishes.
+    """
+    return max(EVALS_MIN, EVALS_PER_ROW * int(n_rows))
+
+
+class EvaluationBudget:
+    """A terminal ``solve_ivp`` event that fires once the right-hand side was called ``budget`` times.
+
+    Call :meth:`count` in the right-hand side. The event value is ``+1`` until the budget is spent;
+    then it becomes ``t_stop - t`` with ``t_stop`` inside the step that spent it, so the solver's
+    root search finds ``t_stop`` and stops there with the rows before it.
+    """
+
+    terminal = True
+
+    def __init__(self, budget: int) -> None:
+        self.budget, self.calls, self.t_stop, self._t_last = budget, 0, None, None
+
+    def count(self) -> None:
+        """One right-hand-side evaluation."""
+        self.calls += 1
+
+    def __call__(self, t: float, x: np.ndarray) -> float:
+        if self.t_stop is None:
+            if self.calls < self.budget:
+                self._t_last = t
+                return 1.0
+            self.t_stop = t if self._t_last is None else 0.5 * (self._t_last + t)
+        return self.t_stop - t
+
+    def reason(self, method: str) -> str:
+        """Reason text of a run stopped by the budget."""
+        return (f"{method} spent its budget of {self.budget:.3g} right-hand-side evaluations by t = "
+                f"{self.t_stop:.6g} s: the tolerances are too tight for this flight (loosen simulation.rtol "
+                "or simulation.atol, or use a fixed-step integrator)")
 
 
 def integrate_adaptive(
@@ -48,9 +96,11 @@ def integrate_adaptive(
             xdot[Q_WB] -= QUAT_STABILIZATION * (q @ q - 1.0) * q
         if progress is not None:
             progress(t)
+        budget.count()
         return xdot
 
-    events = []
+    budget = EvaluationBudget(evaluation_budget(len(t_grid)))
+    events = [budget]
     if not is_quat:
         def singular(t: float, x: np.ndarray) -> float:
             return np.cos(x[7]) - EULER_COS_PITCH_MIN  # crosses zero before pitch reaches +-90 deg
@@ -60,15 +110,17 @@ def integrate_adaptive(
 
     with np.errstate(all="ignore"):
         sol = solve_ivp(fun, (t_grid[0], t_grid[-1]), x0, method=method, t_eval=t_grid, rtol=rtol,
-                        atol=atol, events=events or None)
-    X = np.ascontiguousarray(sol.y.T)
+                        atol=atol, events=events)
+    X = np.ascontiguousarray(np.reshape(sol.y, (len(x0), -1)).T)  # sol.y is [] if no row was reached
     finite = np.all(np.isfinite(X), axis=1)
     if not np.all(finite):
         bad = int(np.argmin(finite))
         return RunStatus.DIVERGED, X[:bad], diverged_reason(float(t_grid[bad]))
-    if sol.status == 1 and events and len(sol.t_events[0]):
-        t_s = float(sol.t_events[0][0])
+    if sol.status == 1 and len(sol.t_events) > 1 and len(sol.t_events[1]):
+        t_s = float(sol.t_events[1][0])
         return RunStatus.SINGULAR, X, singular_reason(t_s, EULER_COS_PITCH_MIN)
+    if sol.status == 1 and budget.t_stop is not None:
+        return RunStatus.DIVERGED, X, budget.reason(method)
     if sol.status != 0:
         return RunStatus.DIVERGED, X, f"{method} failed: {sol.message}"
     if is_quat:

@@ -2,7 +2,8 @@
 
 :func:`check_scenario` runs as the validator of :class:`~quadsim.io.scenario.Scenario`: the rotor
 geometry and its control authority, the inertia, open or closed loop, the rotor commands, the
-optional physics (:mod:`quadsim.io.physics_check`) and the time grid. Each problem is a
+optional physics (:mod:`quadsim.io.physics_check`), the time grid and the run's estimated memory
+(:mod:`quadsim.io.limits`). Each problem is a
 :class:`~quadsim.io.errors.KeyedValueError` naming the whole key path.
 """
 
@@ -15,6 +16,7 @@ import numpy as np
 
 from quadsim.io.control_spec import check_closed_loop
 from quadsim.io.errors import KeyedValueError, ScenarioError, num
+from quadsim.io.limits import check_run_size
 from quadsim.io.physics_check import check_physics
 from quadsim.io.schema import InputSpec
 
@@ -64,6 +66,7 @@ def check_scenario(s: Any) -> None:
                                                f"got {sim.dt:g} s")
     if sim.duration / sim.dt > MAX_STEPS:
         raise KeyedValueError("simulation.dt", f"gives {sim.duration / sim.dt:.3g} steps, more than 5e7")
+    check_run_size(s)
 
 
 def _check_inertia(inertia: list) -> None:

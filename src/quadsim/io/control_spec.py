@@ -18,7 +18,8 @@ from typing import Annotated, Any, Literal
 from pydantic import Field, model_validator
 
 from quadsim.io.errors import KeyedValueError, ScenarioError
-from quadsim.io.schema import NonNeg, NonNegVec3, Pos, StrictModel, Vec3
+from quadsim.io.limits import MAX_ROTORS, MAX_TABLE_ROWS, MAX_WAYPOINTS
+from quadsim.io.schema import NonNeg, NonNegVec3, Pos, Rows, StrictModel, Vec3
 
 #: Default rotor speed limits [rad/s] of the presets, from model-spec section 10:
 #: Crazyflie PWM map at u = 65535 (0.04076521 * 65535 + 380.8359), F450 throttle map at sigma = 1
@@ -113,11 +114,11 @@ class ReferenceSpec(StrictModel):
 
     type: Literal["setpoint", "steps", "waypoints", "circle", "figure8", "csv"]
     position: Vec3 | None = None
-    positions: Annotated[list[Vec3], Field(min_length=1)] | None = None
-    times: list[float] | None = None
-    durations: list[Pos] | None = None
+    positions: Annotated[list[Vec3], Field(min_length=1, max_length=MAX_TABLE_ROWS)] | None = None
+    times: Annotated[list[float], Rows] | None = None
+    durations: Annotated[list[Pos], Rows] | None = None
     yaw_deg: float = 0.0
-    yaws_deg: list[float] | None = None
+    yaws_deg: Annotated[list[float], Rows] | None = None
     speed: Pos | None = None
     start_time: NonNeg = 0.0
     center: Vec3 | None = None
@@ -149,6 +150,9 @@ class ReferenceSpec(StrictModel):
         if self.type == "waypoints":
             if len(self.positions) < 2:
                 raise KeyedValueError("positions", "needs at least 2 waypoints")
+            if len(self.positions) > MAX_WAYPOINTS:
+                raise KeyedValueError("positions", f"has {len(self.positions)} waypoints, more than {MAX_WAYPOINTS} "
+                                                   "(the minimum-snap solve is dense; use type = 'csv' for long paths)")
             if (self.speed is None) == (self.durations is None):
                 raise KeyedValueError("", "give exactly one of speed and durations with type = 'waypoints'")
             if self.durations is not None and len(self.durations) != len(self.positions) - 1:
@@ -179,7 +183,7 @@ class ActuatorSpec(StrictModel):
 
     rotor_speed_min: NonNeg = 0.0  # rad/s
     rotor_speed_max: Pos | None = None  # rad/s; default: PRESET_ROTOR_SPEED_MAX or 2 x hover speed
-    efficiency: list[Annotated[float, Field(gt=0, le=2)]] | None = None  # per rotor, scales k_F, k_M of the PLANT only
+    efficiency: Annotated[list[Annotated[float, Field(gt=0, le=2)]], Field(max_length=MAX_ROTORS)] | None = None  # per rotor, scales k_F, k_M of the PLANT only
     allocation: Literal["prioritized", "clip"] = "prioritized"
 
     @model_validator(mode="after")

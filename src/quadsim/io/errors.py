@@ -180,6 +180,9 @@ _EXPECTED = {  # pydantic error type -> what the key expects
     "list_type": "a list", "dict_type": "a table", "model_type": "a table", "model_attributes_type": "a table",
 }
 
+#: Largest finite float64; an integer beyond it cannot be a number of the scenario.
+FLOAT_MAX = 1.7976931348623157e308
+
 _BOUNDS = {"greater_than": (">", "gt"), "greater_than_equal": (">=", "ge"),
            "less_than": ("<", "lt"), "less_than_equal": ("<=", "le")}
 
@@ -198,6 +201,9 @@ def value_reason(err: dict[str, Any], loc: list[Any], units: Mapping[str, str] |
     ctx = err.get("ctx") or {}
     if kind == "finite_number":
         return f"must be a finite number, got {show(given_value)}"
+    if kind in ("float_type", "float_parsing") and isinstance(given_value, int) and not isinstance(given_value, bool) \
+            and abs(given_value) > FLOAT_MAX:
+        return f"must be a finite number, got an integer of {given_value.bit_length()} bits (too large for a float)"
     if kind in _BOUNDS:
         op, bound = _BOUNDS[kind]
         return f"must be {op} {show(ctx.get(bound))}{' ' + unit if unit else ''}, got {show(given_value)}"

@@ -22,7 +22,7 @@ def parse_value(text: str) -> Any:
     """A TOML literal (number, bool, string, array, inline table); a bare word is a string."""
     try:
         parsed = tomllib.loads(f"v = {text}")
-    except (tomllib.TOMLDecodeError, RecursionError):
+    except (ValueError, RecursionError):  # TOMLDecodeError, or an integer of more than 4300 digits
         return text
     return parsed["v"] if list(parsed) == ["v"] else text
 
@@ -37,7 +37,10 @@ def parse_key(path: str) -> list[str | int]:
         if not m:
             raise ScenarioError(path, "not a key path (expected e.g. vehicle.mass or initial.attitude[0])")
         parts.append(m.group(1))
-        parts.extend(int(i) for i in re.findall(r"\[(\d+)\]", m.group(2)))
+        indices = re.findall(r"\[(\d+)\]", m.group(2))
+        if any(len(i) > 9 for i in indices):
+            raise ScenarioError(path, "index too large (more than 9 digits)")
+        parts.extend(int(i) for i in indices)
     return parts
 
 

@@ -15,7 +15,8 @@ from typing import Annotated, Literal
 from pydantic import Field, model_validator
 
 from quadsim.io.errors import KeyedValueError
-from quadsim.io.schema import NonNeg, NonNegVec3, Pos, PosVec3, StrictModel, Vec3
+from quadsim.io.limits import MAX_ROTORS
+from quadsim.io.schema import NonNeg, NonNegVec3, Pos, PosVec3, Rows, StrictModel, Vec3
 
 #: Throttle maps of ``[motors] throttle_map`` (model-spec section 10): throttle sigma in [0, 1].
 #: Crazyflie: PWM u = 65535 sigma; speed map omega = 0.04076521 u + 380.8359 rad/s; thrust map
@@ -38,7 +39,7 @@ class MotorSpec(StrictModel):
     speed_min: NonNeg = 0.0  # rad/s
     speed_max: Pos | None = None  # rad/s
     slew_rate_max: Pos | None = None  # rad/s^2
-    initial_speeds: list[NonNeg] | None = None  # rad/s, motor states at t = 0
+    initial_speeds: Annotated[list[NonNeg], Field(max_length=MAX_ROTORS)] | None = None  # rad/s, motor states at t = 0
     throttle_map: Literal["linear", "f450", "crazyflie2-speed", "crazyflie2-thrust"] | None = None
     rotor_inertia: Pos | None = None  # kg m^2 (rotor + motor bell), J_r of spec 5.4
 
@@ -121,8 +122,8 @@ class WindSpec(StrictModel):
     """``[wind]``: constant wind, steps, gusts and turbulence, added; drag acts on the air-relative velocity."""
 
     velocity: Vec3 = [0.0, 0.0, 0.0]  # m/s, world
-    steps: list[WindStepSpec] | None = None
-    gusts: list[WindGustSpec] | None = None
+    steps: Annotated[list[WindStepSpec], Rows] | None = None
+    gusts: Annotated[list[WindGustSpec], Rows] | None = None
     turbulence: TurbulenceSpec | None = None
 
 
@@ -157,7 +158,7 @@ class MassChangeSpec(StrictModel):
     """``[mass_change]``: mass and inertia as functions of time (P000; spec 5.2)."""
 
     model: Literal["default", "paper000"] = "default"
-    drops: list[DropSpec] | None = None
+    drops: Annotated[list[DropSpec], Rows] | None = None
     flow_rate: NonNeg = 0.0  # kg/s, battery / spray consumption
     flow_start: NonNeg = 0.0  # s
     flow_stop: Pos | None = None  # s, default: the end of the run

@@ -14,6 +14,7 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import sys
 import tomllib
 from functools import partial
 from importlib import resources
@@ -23,14 +24,16 @@ from typing import Annotated, Any
 import numpy as np
 from pydantic import Field, ValidationError, model_validator
 
+from quadsim._inputs import InputFileError, read_input_bytes
 from quadsim.io.checks import check_scenario
 from quadsim.io.control_spec import ActuatorSpec, ClosedLoopSpec, ControllerSpec, LimitsSpec, ReferenceSpec
 from quadsim.io.errors import ScenarioError, error_from_validation, given, one_line, suggest, value_reason
+from quadsim.io.limits import MAX_NAME, MAX_SCENARIO_BYTES, MAX_TABLE_ROWS
 from quadsim.io.overrides import apply_overrides
 from quadsim.io.physics_spec import (AeroSpec, FaultSpec, GroundSpec, MassChangeSpec, MotorSpec, SensorSpec,
                                      WindSpec)
 from quadsim.io.schema import (HINTS, LAYOUT_ROTORS, MISSING_HINTS, PRESETS, UNITS, InitialSpec, InputSpec,
-                               SimulationSpec, StrictModel, VehicleSpec)
+                               SimulationSpec, StrictModel, Text, VehicleSpec)
 
 __all__ = ["PRESETS", "Scenario", "builtin_folder", "builtin_names", "builtin_text", "load_scenario", "preset_dict",
            "read_scenario_data", "resolve_files", "scenario_from_data"]
@@ -42,8 +45,8 @@ EFFECT_TABLES = ("motors", "aero", "wind", "ground", "mass_change", "faults")
 class Scenario(StrictModel):
     """A validated, resolved scenario (presets expanded). Build with :func:`load_scenario`."""
 
-    name: str | None = None
-    description: str | None = None
+    name: Annotated[str, Field(max_length=MAX_NAME)] | None = None
+    description: Text | None = None
     vehicle: VehicleSpec
     initial: InitialSpec = InitialSpec()
     input: InputSpec | None = None  # open loop: rotor commands
@@ -58,7 +61,7 @@ class Scenario(StrictModel):
     wind: WindSpec | None = None
     ground: GroundSpec | None = None
     mass_change: MassChangeSpec | None = None
-    faults: Annotated[list[FaultSpec], Field(min_length=1)] | None = None
+    faults: Annotated[list[FaultSpec], Field(min_length=1, max_length=MAX_TABLE_ROWS)] | None = None
     sensors: SensorSpec | None = None
 
     @model_validator(mode="after")
@@ -133,7 +136,11 @@ def preset_dict(name: str) -> dict[str, Any]:
     if name not in PRESETS:
         raise ScenarioError("vehicle.preset",
                             f"unknown preset '{name}'{suggest(name, PRESETS)} (valid: {', '.join(PRESETS)})")
-    text = resources.files("quadsim.io").joinpath("presets", f"{name}.toml").read_text()
+    path = Path(str(resources.files("quadsim.io").joinpath("presets", f"{name}.toml")))
+    try:
+        text = read_input_bytes(path, MAX_SCENARIO_BYTES).decode("utf-8")
+    except (OSError, InputFileError, UnicodeDecodeError) as exc:
+        raise ScenarioError("vehicle.preset", f"cannot read the preset file {path}: {exc}") from None
     return tomllib.loads(text)
 
 
@@ -162,9 +169,11 @@ def read_scenario_data(source: str | Path) -> dict[str, Any]:
     path = Path(source)
     if path.suffix == ".toml" or path.exists():
         try:
-            raw = path.read_bytes()
+            raw = read_input_bytes(path, MAX_SCENARIO_BYTES)
         except OSError as exc:
             raise ScenarioError(str(source), f"cannot read: {exc.strerror or exc}") from None
+        except InputFileError as exc:
+            raise ScenarioError(str(source), f"cannot read: {exc}; a scenario is a TOML file") from None
         try:
             text = raw.decode("utf-8")
         except UnicodeDecodeError as exc:
@@ -181,6 +190,9 @@ def read_scenario_data(source: str | Path) -> dict[str, Any]:
         raise ScenarioError(str(source), f"invalid TOML: {one_line(str(exc))}") from None
     except RecursionError:
         raise ScenarioError(str(source), "invalid TOML: values nested too deeply") from None
+    except ValueError:  # int() of a literal with more than sys.get_int_max_str_digits() digits
+        digits = sys.get_int_max_str_digits()
+        raise ScenarioError(str(source), f"invalid TOML: an integer literal has more than {digits} digits") from None
 
 
 def load_scenario(source: str | Path | dict[str, Any], overrides: list[str] | tuple[str, ...] = ()) -> Scenario:

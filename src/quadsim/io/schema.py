@@ -14,6 +14,7 @@ from typing import Annotated, Any, Literal, Union
 from pydantic import BaseModel, ConfigDict, Discriminator, Field, Tag
 
 from quadsim.io.errors import ROW_TAG, TABLE_TAG
+from quadsim.io.limits import MAX_NAME, MAX_ROTORS, MAX_TABLE_ROWS, MAX_TEXT
 from quadsim.model.params import STANDARD_GRAVITY
 
 
@@ -43,8 +44,20 @@ Inertia = Annotated[Union[Annotated[Vec3, Tag(ROW_TAG)],
                           Annotated[list[Vec3], Field(min_length=3, max_length=3), Tag(TABLE_TAG)]],
                     Discriminator(_nested)]
 # One command row (one value per rotor) or a table of rows (with ``times``).
-Command = Annotated[Union[Annotated[list[float], Tag(ROW_TAG)], Annotated[list[list[float]], Tag(TABLE_TAG)]],
+Command = Annotated[Union[Annotated[list[float], Field(max_length=MAX_ROTORS), Tag(ROW_TAG)],
+                          Annotated[list[Annotated[list[float], Field(max_length=MAX_ROTORS)]],
+                                    Field(max_length=MAX_TABLE_ROWS), Tag(TABLE_TAG)]],
                     Discriminator(_nested)]
+#: A text value of a scenario (``description``), at most :data:`~quadsim.io.limits.MAX_TEXT` characters.
+Text = Annotated[str, Field(max_length=MAX_TEXT)]
+#: A list of table rows (waypoints, steps, wind steps, drops), at most ``MAX_TABLE_ROWS`` of them.
+Rows = Field(max_length=MAX_TABLE_ROWS)
+
+#: Tightest tolerances of the adaptive integrators: SciPy raises a smaller rtol to 100 machine epsilons
+#: (with a warning), and an atol far below the round-off of the states (~1e-16 m, rad) makes
+#: the solvers shrink their steps without end.
+RTOL_MIN = 100 * 2.0**-52
+ATOL_MIN = 1e-15
 
 #: Vehicle presets (``quadsim/io/presets/NAME.toml``), for ``vehicle.preset``.
 PRESETS = ("crazyflie2", "f450", "os4", "hexacopter", "octocopter")
@@ -65,17 +78,17 @@ class RotorSpec(StrictModel):
 class VehicleSpec(StrictModel):
     """``[vehicle]``: rigid body and rotors."""
 
-    preset: str | None = None
-    description: str | None = None
+    preset: Annotated[str, Field(max_length=MAX_NAME)] | None = None
+    description: Text | None = None
     mass: Pos  # kg
     inertia: Inertia  # kg m^2
     layout: Literal["+", "x", "hex+", "hexx", "octo+", "octox", "coax-x"] | None = None
     coax_spacing: Pos | None = None  # m, layout = "coax-x": upper to lower rotor
-    rotors: Annotated[list[RotorSpec], Field(min_length=1)] | None = None
+    rotors: Annotated[list[RotorSpec], Field(min_length=1, max_length=MAX_ROTORS)] | None = None
     arm_length: Pos | None = None  # m
     thrust_coefficient: NonNeg | None = None  # N/(rad/s)^2
     torque_coefficient: NonNeg | None = None  # N m/(rad/s)^2
-    spin: list[Spin] | None = None
+    spin: Annotated[list[Spin], Field(max_length=MAX_ROTORS)] | None = None
     gravity: Pos = STANDARD_GRAVITY  # m/s^2
     linear_drag: NonNegVec3 = [0.0, 0.0, 0.0]  # N s/m, world axes (spec 5.1)
     angular_damping: NonNegVec3 = [0.0, 0.0, 0.0]  # N m s/rad, body axes (spec 5.1)
@@ -99,7 +112,7 @@ class InputSpec(StrictModel):
     rotor_thrusts: Command | None = None  # N
     hover: bool | None = None  # constant hover command from the allocation (spec section 6)
     throttle: Command | None = None  # 1, normalised throttle in [0, 1] through motors.throttle_map
-    times: list[float] | None = None  # s, rows of a table
+    times: Annotated[list[float], Field(max_length=MAX_TABLE_ROWS)] | None = None  # s, rows of a table
 
 
 class SimulationSpec(StrictModel):
@@ -110,8 +123,8 @@ class SimulationSpec(StrictModel):
     integrator: Literal["rk4", "euler", "RK45", "DOP853", "LSODA"] = "rk4"
     attitude_model: Literal["quaternion", "euler"] = "quaternion"
     frame: Literal["NED", "ENU"] = "NED"
-    rtol: Annotated[float, Field(gt=0, lt=1)] = 1e-10  # adaptive integrators only
-    atol: Pos = 1e-12  # adaptive integrators only
+    rtol: Annotated[float, Field(ge=RTOL_MIN, lt=1)] = 1e-10  # adaptive integrators only
+    atol: Annotated[float, Field(ge=ATOL_MIN)] = 1e-12  # adaptive integrators only
 
 
 #: Units of the scenario's keys (indices left out), shown with bounds in error messages.

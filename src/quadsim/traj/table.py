@@ -9,11 +9,14 @@ thin it first. Before the first row and after the last the end row holds, at res
 
 from __future__ import annotations
 
+import io
 import math
+import warnings
 from pathlib import Path
 
 import numpy as np
 
+from quadsim._inputs import InputFileError, read_input_bytes
 from quadsim.traj.flat import POLY_NCOEF, POLY_NDIM
 from quadsim.traj.polynomial import pack_poly
 from quadsim.traj.reference import Reference
@@ -53,14 +56,25 @@ def load_csv(path: str | Path) -> Reference:
     """
     path = Path(path)
     try:
-        data = np.genfromtxt(path, delimiter=",", names=True, dtype=np.float64, encoding="utf-8")
+        text = read_input_bytes(path).decode("utf-8")
     except OSError as exc:
-        raise ValueError(f"{path}: cannot read: {exc}") from None
+        raise ValueError(f"{path}: cannot read: {exc.strerror or exc}") from None
+    except InputFileError as exc:
+        raise ValueError(f"{path}: cannot read: {exc}; a reference table is a CSV file") from None
+    except UnicodeDecodeError as exc:
+        raise ValueError(f"{path}: not a UTF-8 text file (offset {exc.start}); a reference table is a CSV file") from None
+    if not text.strip():
+        raise ValueError(f"{path}: the file is empty (expected a header naming t, x, y, z, then rows)")
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # genfromtxt warns on a header without rows: reported below
+        data = np.genfromtxt(io.StringIO(text), delimiter=",", names=True, dtype=np.float64)
     names = data.dtype.names or ()
     missing = [c for c in ("t", "x", "y", "z") if c not in names]
     if missing:
         raise ValueError(f"{path}: missing column(s) {', '.join(missing)} (header has {', '.join(names)})")
     data = np.atleast_1d(data)
+    if data.size == 0:
+        raise ValueError(f"{path}: the table has a header but no rows")
     cols = {c: np.asarray(data[c], dtype=np.float64) for c in names}
     for c in ("t", "x", "y", "z") + (("yaw",) if "yaw" in names else ()):
         if not np.all(np.isfinite(cols[c])):
