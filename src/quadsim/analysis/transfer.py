@@ -424,7 +424,7 @@ def modes(lm: LinearModel) -> tuple[Mode, ...]:
 
 def to_control(lm: LinearModel):
     """A ``control.StateSpace`` with the model's state, input and output names (needs python-control)."""
-    import control
+    control = _control()
 
     return control.ss(lm.A, lm.B, lm.C, lm.D, states=list(lm.state_names), inputs=list(lm.input_names),
                       outputs=list(lm.output_names))
@@ -432,6 +432,16 @@ def to_control(lm: LinearModel):
 
 def to_control_tf(tf: TransferFunction):
     """A ``control.TransferFunction`` of one channel (needs python-control)."""
-    import control
+    control = _control()
 
     return control.tf(tf.num, tf.den, inputs=[tf.input], outputs=[tf.output])
+
+
+def _control():
+    """The ``control`` module, or an ImportError naming the extra that installs it."""
+    try:
+        import control
+    except ImportError:
+        raise ImportError("python-control export needs the optional extra 'analysis': "
+                          "pip install 'quadsim[analysis]'") from None
+    return control

@@ -48,7 +48,12 @@ def dask_client(scheduler: str | None = None, workers: int | None = None) -> Ite
     workers : int, optional
         Local worker processes (or threads); ignored for an address.
     """
-    from distributed import Client, LocalCluster
+    try:
+        from distributed import Client, LocalCluster
+    except ImportError:
+        from quadsim.sweep.spec import SweepError
+
+        raise SweepError("sweep", "needs the optional extra 'sweep' (Dask): pip install 'quadsim[sweep]'") from None
 
     cluster = None
     if scheduler in (None, LOCAL_PROCESSES, LOCAL_THREADS):
