@@ -10,6 +10,7 @@ state and metrics), ``scatter.png`` (each varied key against each of them) and
 from __future__ import annotations
 
 import math
+import re
 from pathlib import Path
 from typing import Any
 
@@ -24,6 +25,27 @@ SUCCESS_BINS = 10
 #: At most this many columns per figure axis (the first ones).
 MAX_PANELS = 8
 COMPLETED = "completed"
+#: Units of the metrics (:mod:`quadsim.sim.metrics`), for the figure labels; step metrics by their last part.
+METRIC_UNITS = {"rms_position_error": "m", "max_position_error": "m", "final_position_error": "m",
+                "max_tilt_deg": "deg", "saturation_time": "s", "saturation_fraction": "fraction of the run",
+                "control_effort": "rad/s", "min_altitude": "m", "limits_violated": "count", "rise_time": "s",
+                "settling_time": "s", "overshoot": "%"}
+
+
+def label(column: str) -> str:
+    """``column [unit]`` for a figure axis: final state, metric or varied scenario key (``vehicle.mass [kg]``)."""
+    from quadsim.io.schema import UNITS
+    from quadsim.sim.result import STATE_COLUMNS
+
+    if column.startswith("final_"):
+        unit = dict(STATE_COLUMNS).get(column[len("final_"):])
+    elif column in METRIC_UNITS or column.rsplit(".", 1)[-1] in METRIC_UNITS:
+        unit = METRIC_UNITS.get(column, METRIC_UNITS.get(column.rsplit(".", 1)[-1]))
+        if column.endswith("steady_state_error"):
+            unit = None
+    else:
+        unit = UNITS.get(re.sub(r"\[\d+\]", "", column))
+    return f"{column} [{unit}]" if unit else column
 
 
 def write_report(out: str | Path, *, sweep=None, meta: dict[str, Any] | None = None,
@@ -119,6 +141,8 @@ def write_figures(df, meta: dict[str, Any], folder: Path) -> list[Path]:
         if len(x):
             ax.hist(x, bins=min(50, max(5, int(np.sqrt(len(x))))), color="#4477aa")
         ax.set_title(c, fontsize=9)
+        ax.set_xlabel(label(c), fontsize=8)
+        ax.set_ylabel("runs", fontsize=8)
         ax.tick_params(labelsize=7)
     for ax in list(axes.flat)[len(values):]:
         ax.axis("off")
@@ -137,9 +161,9 @@ def write_figures(df, meta: dict[str, Any], folder: Path) -> list[Path]:
                 ax.scatter(sample[k], sample[c], s=2, alpha=0.4, color="#4477aa", rasterized=True)
                 ax.tick_params(labelsize=6)
                 if i == len(shown) - 1:
-                    ax.set_xlabel(k, fontsize=8)
+                    ax.set_xlabel(label(k), fontsize=8)
                 if j == 0:
-                    ax.set_ylabel(c, fontsize=8)
+                    ax.set_ylabel(label(c), fontsize=8)
         fig.tight_layout()
         written.append(_save(fig, folder / "scatter.png"))
 
@@ -153,7 +177,8 @@ def write_figures(df, meta: dict[str, Any], folder: Path) -> list[Path]:
             ax.set_xticks(range(len(labels)), labels, rotation=60, fontsize=6)
             ax.set_ylim(0, 1.05)
             ax.set_title(k, fontsize=9)
-            ax.set_ylabel("success rate", fontsize=8)
+            ax.set_xlabel(label(k), fontsize=8)
+            ax.set_ylabel("success rate (fraction completed)", fontsize=8)
         fig.tight_layout()
         written.append(_save(fig, folder / "success_rate.png"))
     return written

@@ -14,7 +14,7 @@ from pathlib import Path
 
 from quadsim.io.results import as_result
 from quadsim.sim.result import SimResult
-from quadsim.viz.series import WORLD_AXES, Panel, panels, title
+from quadsim.viz.series import WORLD_AXES, Panel, flat, panels, title, unit_of
 
 #: Formats :func:`write_figures` accepts.
 FIGURE_FORMATS = ("png", "pdf", "svg")
@@ -69,6 +69,7 @@ def _panel_figure(plt, run: SimResult, panel: Panel):
             ax.plot(run.t, s.values, ls="--" if s.dashed else "-", color=COLORS[k % len(COLORS)],
                     label=s.label)
         ax.set_ylabel(row.ylabel)
+        _round_off_axis(ax, "y", flat(*(s.values for s in row.series)), unit_of(row.ylabel))
         if len(row.series) > 1:
             ax.legend(ncols=min(len(row.series), 4), loc="best")
     axes[-1, 0].set_xlabel("t [s]")
@@ -91,11 +92,33 @@ def _path_figure(plt, run: SimResult):
     ax.set_xlabel(f"x ({w[0]}) [m]")
     ax.set_ylabel(f"y ({w[1]}) [m]")
     ax.set_zlabel(f"z ({w[2]}) [m]")
+    notes = []
+    for c, axis in zip("xyz", "xyz"):
+        level = flat(run[c], *((run[f"{c}_ref"],) if run.has_reference else ()))
+        _round_off_axis(ax, axis, level, "m", note=False)
+        if level is not None:
+            notes.append(f"{c}: {level.note('m')}")
+    if notes:
+        fig.text(0.02, 0.01, "; ".join(notes), fontsize="small", color="0.35")
     if fr == "NED":
         ax.invert_zaxis()  # down is down on the page
     ax.legend()
     fig.suptitle(title(run, f"3D path, {fr}"))
     return fig
+
+
+def _round_off_axis(ax, axis: str, level, unit: str, note: bool = True) -> None:
+    """Draw an axis that is constant to round-off (``level``, a :class:`~quadsim.viz.series.Flat`)
+    as constant: limits around the level, no offset, and (``note``) the note in the corner."""
+    if level is None:
+        return
+    getattr(ax, f"set_{axis}lim")(*level.window())
+    formatter = getattr(ax, f"{axis}axis").get_major_formatter()
+    if hasattr(formatter, "set_useOffset"):
+        formatter.set_useOffset(False)
+    if note:
+        ax.text(0.99, 0.92, level.note(unit), transform=ax.transAxes, ha="right", va="top", fontsize="small",
+                color="0.35")
 
 
 def figure_specs(result):

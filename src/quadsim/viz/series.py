@@ -49,6 +49,55 @@ class Panel:
     rows: tuple[Row, ...]
 
 
+#: An axis whose data spread is below ``ROUNDOFF_REL`` of its magnitude, or below ``ROUNDOFF_ABS``
+#: (in its unit), shows round-off, not motion: it is drawn as a constant with a note.
+ROUNDOFF_REL, ROUNDOFF_ABS = 1e-9, 1e-12
+
+
+@dataclass(frozen=True)
+class Flat:
+    """An axis whose values are constant to round-off: ``level`` and the ``spread`` (max - min)."""
+
+    level: float
+    spread: float
+
+    def window(self) -> tuple[float, float]:
+        """Axis limits around the level: +-5 % of it, or +-1 around zero (never a 1e-15 wide axis)."""
+        half = 0.05 * abs(self.level) if self.level != 0.0 else 1.0
+        return self.level - half, self.level + half
+
+    def note(self, unit: str = "") -> str:
+        """``"constant -10 m (spread 1.8e-15 m, round-off)"``, or ``"constant -10 m"`` for no spread at all."""
+        u = f" {unit}" if unit else ""
+        if self.spread == 0.0:
+            return f"constant {self.level:.6g}{u}"
+        return f"constant {self.level:.6g}{u} (spread {self.spread:.2g}{u}, round-off)"
+
+
+def flat(*values: np.ndarray) -> Flat | None:
+    """:class:`Flat` if the finite values of all ``values`` together are constant to round-off, else None.
+
+    The level is the midpoint, with a level that is itself round-off (``|level| <= ROUNDOFF_ABS``)
+    shown as 0.
+    """
+    finite = [v[np.isfinite(v)] for v in (np.asarray(x, dtype=float).ravel() for x in values)]
+    finite = [v for v in finite if v.size]
+    if not finite:
+        return None
+    lo = min(float(v.min()) for v in finite)
+    hi = max(float(v.max()) for v in finite)
+    spread = hi - lo
+    if spread > max(ROUNDOFF_ABS, ROUNDOFF_REL * max(abs(lo), abs(hi))):
+        return None
+    level = 0.5 * (lo + hi)
+    return Flat(level=0.0 if abs(level) <= ROUNDOFF_ABS else level, spread=spread)
+
+
+def unit_of(label: str) -> str:
+    """The unit in a label's brackets: ``"x (north) [m]"`` -> ``"m"`` (empty if none)."""
+    return label[label.rfind("[") + 1:-1] if label.endswith("]") and "[" in label else ""
+
+
 def world_label(frame: str, i: int, prefix: str = "", unit: str = "m") -> str:
     """Label of the ``i``-th world axis, e.g. ``"x (north) [m]"`` or ``"vy (north) [m/s]"``."""
     return f"{prefix}{'xyz'[i]} ({WORLD_AXES[frame][i]}) [{unit}]"
