@@ -289,3 +289,33 @@ def test_an_integer_literal_beyond_pythons_digit_limit_is_invalid_toml(tmp_path)
     assert "invalid TOML" in err.reason and "digits" in err.reason
     refused("p000-hover", [f"vehicle.mass={'9' * 5000}"], key="vehicle.mass")
     refused("p000-hover", [f"initial.attitude[{'9' * 5000}]=1.0"])
+
+
+# ----------------------------------------------------------------------------------------------
+# The reader every input file goes through (scenarios, CSV references, presets)
+
+
+@pytest.mark.skipif(not hasattr(os, "mkfifo"), reason="needs FIFOs")
+def test_read_input_bytes_refuses_what_is_not_a_bounded_regular_file(tmp_path):
+    from quadsim._inputs import InputFileError, read_input_bytes
+
+    os.mkfifo(tmp_path / "fifo")  # no writer: an ordinary open would block forever
+    for path, words in ((tmp_path / "fifo", "a FIFO"), (tmp_path, "a folder"), (Path("/dev/zero"), "a device")):
+        with pytest.raises(InputFileError, match=words):
+            read_input_bytes(path)
+    (tmp_path / "f.toml").write_bytes(b"x" * 100)
+    assert read_input_bytes(tmp_path / "f.toml", limit=100) == b"x" * 100
+    with pytest.raises(InputFileError, match="larger than"):
+        read_input_bytes(tmp_path / "f.toml", limit=99)
+    with pytest.raises(FileNotFoundError):
+        read_input_bytes(tmp_path / "missing.toml")
+
+
+def test_presets_are_read_through_the_bounded_reader(monkeypatch):
+    from quadsim.io import scenario
+
+    seen = []
+    real = scenario.read_input_bytes
+    monkeypatch.setattr(scenario, "read_input_bytes", lambda path, limit: seen.append((path, limit)) or real(path, limit))
+    assert scenario.preset_dict("f450")["mass"] > 0
+    assert seen and seen[0][0].name == "f450.toml" and seen[0][1] == scenario.MAX_SCENARIO_BYTES
