@@ -117,6 +117,10 @@ LIBRARY = {
     "analysis": "import quadsim\nfrom quadsim.analysis.transfer import to_control\n"
                 "params = quadsim.vehicle_params(quadsim.load_scenario('p000-hover'))\n"
                 "to_control(quadsim.linearize(params, quadsim.hover(params)))",
+    "logs": "from quadsim.flightlog import read_flight\n"
+            "open('log.ulg', 'wb').write(b'ULog\\x01\\x12\\x35' + bytes(64))\n"
+            "try:\n    read_flight('log.ulg')\nexcept Exception as exc:\n"
+            "    raise SystemExit(f'{type(exc).__name__}: {exc}')",
 }
 
 
@@ -128,4 +132,5 @@ def test_library_exports_name_the_extra(extra, tmp_path):
                           timeout=300)
     assert proc.returncode != 0
     last = proc.stderr.strip().splitlines()[-1]
-    assert last.startswith("ImportError") and f"pip install 'quadsim[{extra}]'" in last, proc.stderr[-2000:]
+    assert last.startswith(("ImportError", "FlightLogError")), proc.stderr[-2000:]
+    assert f"pip install 'quadsim[{extra}]'" in last, proc.stderr[-2000:]
