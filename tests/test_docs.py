@@ -7,8 +7,9 @@ marker comments on a block's first line change that, and are used sparingly:
 * ``# continues the block above``: the block runs after the file's previous block, in the same
   interpreter (a worked example split by prose).
 
-A block that reads ``shared/...`` (the project's shared data) runs with ``shared`` linked from the
-checkout, and is skipped where the checkout has none.
+A block that reads ``shared/data/...`` (the project's shared data) runs with it linked into its
+folder from ``../shared/data`` beside the checkout (or ``QUADSIM_SHARED_DATA``), and is skipped
+where there is none.
 """
 
 from __future__ import annotations
@@ -26,6 +27,8 @@ DOCS = [ROOT / "README.md", *sorted((ROOT / "docs").glob("*.md"))]
 NOT_RUN = re.compile(r"^#\s*not run:\s*\S")
 CONTINUES = "# continues the block above"
 TIMEOUT_S = 300
+#: The project's shared data (as in tests/flightlog/conftest.py): ../shared/data beside the checkout.
+SHARED_DATA = Path(os.environ.get("QUADSIM_SHARED_DATA", ROOT / ".." / "shared" / "data"))
 
 
 def python_blocks(path: Path) -> list[tuple[int, str]]:
@@ -74,9 +77,11 @@ def test_there_are_snippets_and_markers_are_explained():
 @pytest.mark.parametrize("code", _cases())
 def test_doc_snippet_runs(code, tmp_path):
     if "shared/" in code:
-        if not (ROOT / "shared").is_dir():
-            pytest.skip("the snippet reads shared/ data, which this checkout does not have")
-        (tmp_path / "shared").symlink_to(ROOT / "shared")
+        data = SHARED_DATA.resolve()
+        if not data.is_dir():
+            pytest.skip(f"the snippet reads shared/data, not found at {data} (set QUADSIM_SHARED_DATA)")
+        (tmp_path / "shared").mkdir()
+        (tmp_path / "shared" / "data").symlink_to(data)
     env = {**os.environ, "PYTHONPATH": f"{ROOT / 'src'}{os.pathsep}{os.environ.get('PYTHONPATH', '')}",
            "MPLBACKEND": "Agg"}
     proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,

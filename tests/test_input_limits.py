@@ -81,23 +81,32 @@ def test_the_estimate_counts_rows_columns_closed_loop_and_sensors():
     assert imu.memory > plain.memory and imu.files > plain.files
 
 
-def _peak_rss_mib(tmp_path: Path, duration: float) -> float:
-    code = ("import resource, sys; from quadsim.cli import main; "
-            f"rc = main(['fly', 'p000-hover', '-q', '--no-figures', '-o', 'o{duration:g}', "
-            f"'--set', 'simulation.duration={duration}']); "
-            "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss); sys.exit(rc)")
-    env = {**os.environ, "PYTHONPATH": f"{SRC}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    proc = subprocess.run([sys.executable, "-c", code], cwd=tmp_path, env=env, capture_output=True, text=True,
-                          timeout=300)
-    assert proc.returncode == 0, proc.stderr[-2000:]
-    return int(proc.stdout.split()[-1]) / 1024.0  # ru_maxrss is in KiB on Linux
+#: In a child: warm up (imports, compilation), then the peak memory of one long run above the memory
+#: in use just before it [MiB] (``ru_maxrss`` is a high-water mark in KiB on Linux; statm in pages).
+_MEASURE = """
+import os, resource, sys
+from quadsim.cli import main
+
+def rss():
+    return int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
+
+args = ["fly", "p000-hover", "-q", "--no-figures", "--set"]
+assert main([*args, "simulation.duration=1", "-o", "warm"]) == 0
+before = rss()
+assert main([*args, f"simulation.duration={sys.argv[1]}", "-o", "big"]) == 0
+print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - before)
+"""
 
 
-@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="ru_maxrss in KiB is Linux's")
+@pytest.mark.skipif(not Path("/proc/self/statm").exists(), reason="reads Linux's /proc/self/statm")
 def test_a_real_run_stays_within_its_announced_memory(tmp_path):
     duration = 300.0  # 3e5 rows: large against the interpreter's own ~300 MiB, small for CI
     estimate = run_size(load_scenario("p000-hover", [f"simulation.duration={duration}"])).memory / 2**20
-    used = _peak_rss_mib(tmp_path, duration) - _peak_rss_mib(tmp_path, 1.0)
+    env = {**os.environ, "PYTHONPATH": f"{SRC}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    proc = subprocess.run([sys.executable, "-c", _MEASURE, str(duration)], cwd=tmp_path, env=env,
+                          capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    used = float(proc.stdout.split()[-1])  # measured 161 MiB against an estimate of 195 MiB
     assert used <= estimate, (used, estimate)
     assert estimate <= 3 * used, (used, estimate)  # and the estimate is not a wild overstatement
 
