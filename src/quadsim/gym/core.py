@@ -1,0 +1,253 @@
+"""The learning tasks on N vehicles: targets, action scaling, observations, reward, termination.
+
+One :class:`TaskCore` serves the single-vehicle env (N = 1, serial kernels) and the vector env
+(N vehicles, parallel kernels); every quantity is computed row by row, so vehicle i of a vector
+env gets the numbers a single env with the same seed gets (tested to the bit). Everything is
+NED/FRD, SI; docs/gym.md has the tables.
+
+**Tasks** (``task``):
+
+* ``hover``: reach and hold the fixed target ``target`` [m, NED] from a start drawn around it;
+* ``track``: follow a ``figure8`` (lemniscate of Gerono, :math:`x = A\\sin\\Omega t`,
+  :math:`y = A\\sin\\Omega t\\cos\\Omega t`) or a ``circle`` (:math:`x = A\\sin\\Omega t`,
+  :math:`y = A(1-\\cos\\Omega t)`) of amplitude ``radius`` and period ``period`` about ``target``;
+* ``recover``: a thrown start (velocity, attitude and body rates drawn wide) to be caught and
+  brought back to ``target``.
+
+**Reward** per step: :math:`r = 1 - \\lVert\\mathbf e_p\\rVert - w_v\\lVert\\mathbf e_v\\rVert
+- w_\\omega\\lVert\\boldsymbol\\omega_B\\rVert - w_a\\lVert\\mathbf a-\\mathbf a_{prev}\\rVert^2`,
+and ``-crash_penalty`` on the step that terminates. **Termination**: below the ground
+(:math:`z > z_{ground}`, NED), farther than ``max_distance`` from the target, tilted more than
+``max_tilt_deg``, or a broken state (the kernel's DIVERGED). **Truncation**: ``max_steps`` steps.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from quadsim.gym.kernels import initial_states, observe
+from quadsim.gym.randomize import Randomizer
+from quadsim.gym.simulators import scenario_setup
+from quadsim.integrate.status import RunStatus
+from quadsim.model.state import AttitudeModel
+from quadsim.sim.step_kernels import ActionMode
+from quadsim.sim.stepper import BatchSimulator, action_mode
+
+TASKS = ("hover", "track", "recover")
+SHAPES = ("figure8", "circle")
+
+#: The default base scenario: the Crazyflie 2 with a geometric controller (its gains and limits
+#: serve the closed-loop action modes), 1 kHz physics.
+DEFAULT_BASE: dict[str, Any] = {
+    "name": "gym-crazyflie2",
+    "vehicle": {"preset": "crazyflie2"},
+    "controller": {"type": "geometric"},
+    "reference": {"type": "setpoint", "position": [0.0, 0.0, -1.0]},
+    "simulation": {"duration": 10.0, "dt": 0.001},
+}
+
+
+@dataclass(frozen=True, kw_only=True)
+class TaskConfig:
+    """The options of a task (module docstring); every environment argument but ``scenario``."""
+
+    task: str = "hover"
+    action: str = "rotor_speed"
+    attitude: str = "rotation"  # observation attitude: "rotation" (R_WB rows, 9) or "quaternion" (4)
+    agent_hz: float = 100.0
+    max_steps: int = 500
+    target: tuple[float, float, float] = (0.0, 0.0, -1.0)  # m, NED
+    shape: str = "figure8"
+    radius: float = 1.0  # m
+    period: float = 8.0  # s
+    start_position: float = 0.5  # m, half-width of the uniform start box about the target (hover, track)
+    start_velocity: float = 0.2  # m/s, per axis
+    start_tilt_deg: float = 10.0  # roll and pitch, per axis
+    start_rate: float = 0.5  # rad/s, per axis
+    max_distance: float = 3.0  # m
+    max_tilt_deg: float = 90.0  # deg (recover: 180, i.e. off)
+    crash_penalty: float = 10.0
+    w_vel: float = 0.1
+    w_rate: float = 0.05
+    w_action: float = 0.01
+    body_rate_max: float = 6.0  # rad/s at |a| = 1 (CTBR)
+    tilt_max_deg: float = 35.0  # roll, pitch at |a| = 1 (CT_ATTITUDE)
+    speed_max: float = 2.0  # m/s at |a| = 1 (VELOCITY)
+    offset_max: float = 1.0  # m from the target at |a| = 1 (POSITION)
+    randomize: tuple[dict[str, Any], ...] = field(default_factory=tuple)  # [[vary]] tables of sweep files
+
+    def __post_init__(self) -> None:
+        if self.task not in TASKS:
+            raise ValueError(f"task: unknown '{self.task}' (choose one of {', '.join(TASKS)})")
+        if self.shape not in SHAPES:
+            raise ValueError(f"shape: unknown '{self.shape}' (choose one of {', '.join(SHAPES)})")
+        if self.attitude not in ("rotation", "quaternion"):
+            raise ValueError(f"attitude: unknown '{self.attitude}' (choose rotation or quaternion)")
+        action_mode(self.action)
+        if self.max_steps < 1:
+            raise ValueError(f"max_steps: must be >= 1, got {self.max_steps}")
+
+
+def task_config(**kwargs: Any) -> TaskConfig:
+    """A :class:`TaskConfig`; the recover task turns the tilt termination off unless given."""
+    if kwargs.get("task") == "recover":
+        kwargs.setdefault("max_tilt_deg", 180.0)
+    if "target" in kwargs:
+        kwargs["target"] = tuple(float(v) for v in kwargs["target"])
+    if "randomize" in kwargs:
+        kwargs["randomize"] = tuple(kwargs["randomize"])
+    return TaskConfig(**kwargs)
+
+
+def _piecewise(a: np.ndarray, lo: np.ndarray | float, mid: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
+    """[-1, 1] -> [lo, hi] linear on each side of 0 -> mid."""
+    return np.where(a >= 0.0, mid + a * (hi - mid), mid + a * (mid - lo))
+
+
+class TaskCore:
+    """N vehicles flying one task over a scenario (see the module docstring).
+
+    Parameters
+    ----------
+    n : int
+        Vehicles.
+    scenario : str, Path or dict, optional
+        The base scenario (vehicle, effects, wind, controller gains and limits); default :data:`DEFAULT_BASE`.
+    parallel : bool
+        Parallel kernels (vector env) or serial (single env).
+    **options
+        :class:`TaskConfig` fields.
+    """
+
+    def __init__(self, n: int, scenario: Any = None, parallel: bool = False, **options: Any) -> None:
+        self.cfg = cfg = task_config(**options)
+        self.base = DEFAULT_BASE if scenario is None else scenario
+        setup = scenario_setup(self.base)
+        if setup.model is not AttitudeModel.QUATERNION:
+            raise ValueError("scenario: simulation.attitude_model must be 'quaternion' for the environments")
+        self.sim = BatchSimulator(setup, n, action=cfg.action, control_hz=cfg.agent_hz, parallel=parallel)
+        self.n = n
+        self.mode = self.sim.mode
+        self.randomizer = Randomizer(self.base, cfg.randomize) if cfg.randomize else None
+        nominal = setup.control.nominal if setup.control is not None else setup.plant
+        self.n_rot = self.sim.n_rotors
+        k_F = nominal.rotors.k_F
+        self.w_lo, self.w_hi = self.sim.omega_min, self.sim.omega_max
+        self.w_hover = np.sqrt(nominal.hover_thrust / float(np.sum(k_F)))
+        self.T_hover = float(nominal.hover_thrust)
+        self.k_F = k_F
+        self.T_max = float(np.sum(k_F * self.w_hi ** 2))
+        self.ground_z = setup.events.ground_z if setup.events.ground_z is not None else 0.0
+        self.target = np.array(cfg.target, dtype=float)
+        self.obs_size = 3 + 3 + (4 if cfg.attitude == "quaternion" else 9) + 3 + self.sim.action_size
+        self.action_size = self.sim.action_size
+        self.steps = np.zeros(n, dtype=np.int64)
+        self.prev = np.zeros((n, self.action_size))
+        self.P_T = np.zeros((n, 3))
+        self.V_T = np.zeros((n, 3))
+        self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
+        self.err = np.zeros((n, 4))
+        self._cos_tilt_min = math.cos(math.radians(cfg.max_tilt_deg)) if cfg.max_tilt_deg < 180.0 else -2.0
+
+    # -- targets ---------------------------------------------------------------------------------
+    def targets(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Target position [m] and velocity [m/s] (N, 3) at times ``t`` [s] (N,), NED."""
+        cfg = self.cfg
+        P = np.broadcast_to(self.target, (t.shape[0], 3)).copy()
+        V = np.zeros((t.shape[0], 3))
+        if cfg.task != "track":
+            return P, V
+        W = 2.0 * math.pi / cfg.period
+        s, c = np.sin(W * t), np.cos(W * t)
+        A = cfg.radius
+        P[:, 0] += A * s
+        V[:, 0] = A * W * c
+        if cfg.shape == "figure8":
+            P[:, 1] += A * s * c
+            V[:, 1] = A * W * (c * c - s * s)
+        else:
+            P[:, 1] += A * (1.0 - c)
+            V[:, 1] = A * W * s
+        return P, V
+
+    # -- actions ---------------------------------------------------------------------------------
+    def physical(self, a: np.ndarray) -> np.ndarray:
+        """Normalised actions (N, na) in [-1, 1] -> the simulator's physical actions (docs/gym.md)."""
+        a = np.clip(np.asarray(a, dtype=float), -1.0, 1.0)
+        m, cfg = self.mode, self.cfg
+        if m is ActionMode.ROTOR_SPEED:
+            return _piecewise(a, self.w_lo, self.w_hover, self.w_hi)
+        if m is ActionMode.ROTOR_THRUST:
+            T_h = self.T_hover / self.n_rot
+            return _piecewise(a, self.k_F * self.w_lo ** 2, T_h, self.k_F * self.w_hi ** 2)
+        out = np.empty_like(a)
+        if m in (ActionMode.CTBR, ActionMode.CT_ATTITUDE):
+            out[:, 0] = _piecewise(a[:, 0], 0.0, self.T_hover, self.T_max)
+            if m is ActionMode.CTBR:
+                out[:, 1:] = a[:, 1:] * cfg.body_rate_max
+            else:
+                out[:, 1:3] = a[:, 1:3] * math.radians(cfg.tilt_max_deg)
+                out[:, 3] = a[:, 3] * math.pi
+            return out
+        if m is ActionMode.VELOCITY:
+            out[:, :3] = a[:, :3] * cfg.speed_max
+        else:
+            P_T, _ = self.targets(self.sim.time)
+            out[:, :3] = P_T + a[:, :3] * cfg.offset_max
+        out[:, 3] = a[:, 3] * math.pi
+        return out
+
+    # -- episodes --------------------------------------------------------------------------------
+    def reset(self, rngs: list[np.random.Generator], mask: np.ndarray | None = None) -> None:
+        """Start new episodes for the vehicles of ``mask`` (all if None), vehicle i drawing from ``rngs[i]``."""
+        idx = np.arange(self.n) if mask is None else np.flatnonzero(mask)
+        cfg = self.cfg
+        k = len(idx)
+        P, V, E, W = np.empty((k, 3)), np.empty((k, 3)), np.zeros((k, 3)), np.empty((k, 3))
+        thrown = cfg.task == "recover"
+        for j, i in enumerate(idx):
+            rng = rngs[i]
+            if self.randomizer is not None:
+                self.sim.set_params(int(i), self.randomizer.draw(rng))
+            P[j] = rng.uniform(-cfg.start_position, cfg.start_position, 3)
+            V[j] = rng.uniform(-1.0, 1.0, 3) * (2.0 if thrown else cfg.start_velocity)
+            tilt = math.radians(60.0 if thrown else cfg.start_tilt_deg)
+            E[j, :2] = rng.uniform(-tilt, tilt, 2)
+            E[j, 2] = rng.uniform(-math.pi, math.pi) if thrown else 0.0
+            W[j] = rng.uniform(-1.0, 1.0, 3) * (8.0 if thrown else cfg.start_rate)
+        P_T0, V_T0 = self.targets(np.zeros(k))
+        X = np.repeat(self.sim.setup.x0[None, :], k, axis=0)
+        initial_states(P + P_T0, V + V_T0, E, W, X)
+        full = np.zeros((self.n, X.shape[1]))
+        full[idx] = X
+        m = np.zeros(self.n, dtype=bool)
+        m[idx] = True
+        self.sim.reset(full, mask=m)
+        self.steps[idx] = 0
+        self.prev[idx] = 0.0
+        self._observe()
+
+    def _observe(self) -> None:
+        self.P_T, self.V_T = self.targets(self.sim.time)
+        observe(self.sim.X, self.P_T, self.V_T, self.prev, self.cfg.attitude == "quaternion", self.obs, self.err)
+
+    def step(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Advance every vehicle one agent step; returns (reward, terminated, truncated) (N,)."""
+        a = np.clip(np.asarray(a, dtype=float).reshape(self.n, self.action_size), -1.0, 1.0)
+        self.sim.step(self.physical(a))
+        da = a - self.prev
+        self.prev = a
+        self.steps += 1
+        self._observe()
+        cfg, e = self.cfg, self.err
+        reward = 1.0 - e[:, 0] - cfg.w_vel * e[:, 1] - cfg.w_rate * e[:, 2] - cfg.w_action * np.sum(da * da, axis=1)
+        X = self.sim.X
+        terminated = ((X[:, 2] > self.ground_z) | (e[:, 0] > cfg.max_distance) | (e[:, 3] < self._cos_tilt_min)
+                      | (self.sim.status != int(RunStatus.COMPLETED)))
+        reward = np.where(terminated, reward - cfg.crash_penalty, reward)
+        truncated = (self.steps >= cfg.max_steps) & ~terminated
+        return reward, terminated, truncated

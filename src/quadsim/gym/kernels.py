@@ -1,0 +1,77 @@
+"""Compiled per-vehicle helpers of the environments: observations and initial states (NED/FRD).
+
+Row by row, so a batch of N rows gives each row the numbers a batch of one gives it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+from quadsim.model.rotation import quat_from_euler, rot_from_quat
+from quadsim.model.state import I_P, I_Q, I_V, I_W_QUAT
+
+
+@njit(cache=True, error_model="numpy")
+def observe(X: np.ndarray, P_T: np.ndarray, V_T: np.ndarray, A_prev: np.ndarray, quaternion: bool,
+            out: np.ndarray, err: np.ndarray) -> None:
+    """Observation rows (``out``, float32) and the error figures ``err`` (N, 4) of quaternion-form states ``X``.
+
+    Row layout: position error :math:`\\mathbf p_W-\\mathbf p_T` (3) [m], velocity error
+    :math:`R_{WB}\\mathbf v_B-\\mathbf v_T` (3) [m/s], attitude (rows of :math:`R_{WB}`, 9, or
+    :math:`\\mathbf q_{WB}`, 4), :math:`\\boldsymbol\\omega_B` (3) [rad/s], previous action.
+    ``err`` row: :math:`\\lVert\\mathbf e_p\\rVert`, :math:`\\lVert\\mathbf e_v\\rVert`,
+    :math:`\\lVert\\boldsymbol\\omega_B\\rVert`, :math:`\\cos` of the tilt (:math:`R_{33}`).
+    """
+    R = np.empty((3, 3))
+    for i in range(X.shape[0]):
+        x = X[i]
+        rot_from_quat(x[I_Q:I_Q + 4], R)
+        ep2 = 0.0
+        ev2 = 0.0
+        w2 = 0.0
+        for k in range(3):
+            e = x[I_P + k] - P_T[i, k]
+            out[i, k] = e
+            ep2 += e * e
+            v = R[k, 0] * x[I_V] + R[k, 1] * x[I_V + 1] + R[k, 2] * x[I_V + 2] - V_T[i, k]
+            out[i, 3 + k] = v
+            ev2 += v * v
+        j = 6
+        if quaternion:
+            for k in range(4):
+                out[i, j + k] = x[I_Q + k]
+            j += 4
+        else:
+            for r in range(3):
+                for c in range(3):
+                    out[i, j + 3 * r + c] = R[r, c]
+            j += 9
+        for k in range(3):
+            w = x[I_W_QUAT + k]
+            out[i, j + k] = w
+            w2 += w * w
+        j += 3
+        for k in range(A_prev.shape[1]):
+            out[i, j + k] = A_prev[i, k]
+        err[i, 0] = math.sqrt(ep2)
+        err[i, 1] = math.sqrt(ev2)
+        err[i, 2] = math.sqrt(w2)
+        err[i, 3] = R[2, 2]
+
+
+@njit(cache=True, error_model="numpy")
+def initial_states(P_W: np.ndarray, V_W: np.ndarray, EUL: np.ndarray, W_B: np.ndarray, X: np.ndarray) -> None:
+    """Write position [m], world velocity [m/s], ZYX Euler angles [rad] and body rates [rad/s]
+    (rows) into the quaternion-form states ``X`` (other columns, e.g. motor speeds, untouched)."""
+    R = np.empty((3, 3))
+    for i in range(X.shape[0]):
+        x = X[i]
+        quat_from_euler(EUL[i], x[I_Q:I_Q + 4])
+        rot_from_quat(x[I_Q:I_Q + 4], R)
+        for k in range(3):
+            x[I_P + k] = P_W[i, k]
+            x[I_V + k] = R[0, k] * V_W[i, 0] + R[1, k] * V_W[i, 1] + R[2, k] * V_W[i, 2]  # v_B = R^T v_W
+            x[I_W_QUAT + k] = W_B[i, k]
