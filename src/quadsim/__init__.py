@@ -34,6 +34,9 @@ _EXPORTS = {
     "simulate": ("quadsim.run", "simulate"),
     "simulate_batch": ("quadsim.run", "simulate_batch"),
     "simulate_closed_batch": ("quadsim.run", "simulate_closed_batch"),
+    # stepping (quadsim.gym.simulators: the scenario constructors; Gymnasium not needed)
+    "Simulator": ("quadsim.gym.simulators", "Simulator"),
+    "BatchSimulator": ("quadsim.gym.simulators", "BatchSimulator"),
     # results
     "RunStatus": ("quadsim.integrate.status", "RunStatus"),
     "SimResult": ("quadsim.sim.result", "SimResult"),
@@ -63,6 +66,7 @@ if TYPE_CHECKING:  # the same names for type checkers and IDEs; at run time they
     from quadsim.assemble import assemble
     from quadsim.assemble.plant import build_params as vehicle_params
     from quadsim.control import BuiltinController, Controller
+    from quadsim.gym.simulators import BatchSimulator, Simulator
     from quadsim.integrate.status import RunStatus
     from quadsim.io.errors import ScenarioError
     from quadsim.io.results import read_results, write_results

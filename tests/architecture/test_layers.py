@@ -26,7 +26,7 @@ LAYERS = (
     ("assemble",),
     ("run",),
     ("viz",),
-    ("sweep", "ident"),
+    ("sweep", "ident", "gym"),
     ("benchmark", "cli"),
 )
 LAYER = {name: i for i, names in enumerate(LAYERS) for name in names}

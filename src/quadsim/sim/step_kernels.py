@@ -227,36 +227,37 @@ def _effects_vehicle(i, plants, fx, ctl, mode, stages, dt, n_sub, inner_every, A
 
 
 @njit(cache=True, error_model="numpy")
-def step_plain(plants, ctl, mode: int, stages: int, dt: float, n_sub: int, inner_every: int, A, st, sc) -> None:
+def step_plain(plants, gains, alloc, mode: int, stages: int, dt: float, n_sub: int, inner_every: int, A, st, sc) -> None:
     """One control period of every vehicle, the papers' plant, one vehicle after the other.
 
-    ``plants`` :class:`StepPlants`, ``ctl`` :class:`StepControl`, ``mode`` :class:`ActionMode`
+    ``plants`` :class:`StepPlants`, ``gains`` and ``alloc`` the fields of :class:`StepControl`
+    (flat: a parallel loop takes no nested tuples), ``mode`` :class:`ActionMode`
     code, ``stages`` :func:`~quadsim.integrate.rk.kernel_stages`, ``dt`` the physics step [s],
     ``n_sub`` physics steps per call, ``inner_every`` physics steps per inner-loop update,
     ``A`` (N, 4 or n_rot) actions, ``st`` :class:`StepState` (updated), ``sc`` :class:`Scratch`.
     """
     for i in range(st.X.shape[0]):
-        _plain_vehicle(i, plants, ctl, mode, stages, dt, n_sub, inner_every, A, st, sc)
+        _plain_vehicle(i, plants, StepControl(gains, alloc), mode, stages, dt, n_sub, inner_every, A, st, sc)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_plain_batch(plants, ctl, mode: int, stages: int, dt: float, n_sub: int, inner_every: int, A, st, sc) -> None:
+def step_plain_batch(plants, gains, alloc, mode: int, stages: int, dt: float, n_sub: int, inner_every: int, A, st, sc) -> None:
     """:func:`step_plain` with the vehicles in parallel (``prange``)."""
     for i in prange(st.X.shape[0]):
-        _plain_vehicle(i, plants, ctl, mode, stages, dt, n_sub, inner_every, A, st, sc)
+        _plain_vehicle(i, plants, StepControl(gains, alloc), mode, stages, dt, n_sub, inner_every, A, st, sc)
 
 
 @njit(cache=True)
-def step_effects(plants, fx, ctl, mode: int, stages: int, dt: float, n_sub: int, inner_every: int, A, st, sc) -> None:
+def step_effects(plants, fx, gains, alloc, mode: int, stages: int, dt: float, n_sub: int, inner_every: int, A, st, sc) -> None:
     """:func:`step_plain` for the plant with the optional effects ``fx``
     (:class:`~quadsim.model.effects.EffectsArrays`, shared by all vehicles)."""
     for i in range(st.X.shape[0]):
-        _effects_vehicle(i, plants, fx, ctl, mode, stages, dt, n_sub, inner_every, A, st, sc)
+        _effects_vehicle(i, plants, fx, StepControl(gains, alloc), mode, stages, dt, n_sub, inner_every, A, st, sc)
 
 
 @njit(cache=True, parallel=True)
-def step_effects_batch(plants, fx, ctl, mode: int, stages: int, dt: float, n_sub: int, inner_every: int, A, st,
+def step_effects_batch(plants, fx, gains, alloc, mode: int, stages: int, dt: float, n_sub: int, inner_every: int, A, st,
                        sc) -> None:
     """:func:`step_effects` with the vehicles in parallel (``prange``)."""
     for i in prange(st.X.shape[0]):
-        _effects_vehicle(i, plants, fx, ctl, mode, stages, dt, n_sub, inner_every, A, st, sc)
+        _effects_vehicle(i, plants, fx, StepControl(gains, alloc), mode, stages, dt, n_sub, inner_every, A, st, sc)

@@ -209,7 +209,7 @@ class BatchSimulator:
         """Advance every running vehicle one control period under ``action`` (N, :attr:`action_size`)."""
         A = self._A
         A[...] = action
-        args = (self._ctl, int(self.mode), self.stages, self.dt, self.n_sub, self.inner_every, A, self._st, self._sc)
+        args = (self._ctl.gains, self._ctl.alloc, int(self.mode), self.stages, self.dt, self.n_sub, self.inner_every, A, self._st, self._sc)
         if self.effects_on:
             (step_effects_batch if self._parallel else step_effects)(self._plants, self._fx, *args)
         else:

@@ -1,0 +1,87 @@
+"""The Gymnasium environments: check_env for every task and action, seeding, vector equals single."""
+
+from __future__ import annotations
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import quadsim.gym  # noqa: F401  (registers the environments)
+from quadsim.gym import TASK_IDS
+from quadsim.sim.stepper import ACTION_NAMES
+
+
+@pytest.mark.parametrize("action", ACTION_NAMES)
+@pytest.mark.parametrize("env_id", sorted(TASK_IDS.values()))
+def test_check_env(env_id, action):
+    env = gym.make(env_id, action=action, max_steps=50)
+    check_env(env.unwrapped, skip_render_check=True)
+
+
+def _episode(env, seed, n=120):
+    rng = np.random.default_rng(seed)
+    obs, _ = env.reset(seed=seed)
+    out = [obs]
+    for _ in range(n):
+        obs, r, te, tr, _ = env.step(rng.uniform(-0.3, 0.3, env.action_space.shape).astype(np.float32))
+        out.append(np.r_[obs, r, te, tr])
+        if te or tr:
+            break
+    return out
+
+
+def test_same_seed_same_episode():
+    env = gym.make("quadsim/Track-v0", action="ctbr")
+    a, b = _episode(env, 7), _episode(env, 7)
+    assert len(a) == len(b)
+    for x, y in zip(a, b):
+        np.testing.assert_array_equal(x, y)
+    c = _episode(env, 8)
+    assert not np.array_equal(a[0], c[0])
+
+
+@pytest.mark.parametrize("action", ["rotor_speed", "ctbr"])
+def test_vector_env_equals_single_envs_to_the_bit(action):
+    """Over autoresets too (short episodes, random actions, the recover task's crashes)."""
+    n, seed, steps = 4, 11, 60
+    options = dict(action=action, max_steps=25)
+    venv = gym.make_vec("quadsim/Recover-v0", num_envs=n, vectorization_mode="vector_entry_point", **options)
+    assert venv.metadata["autoreset_mode"] is gym.vector.AutoresetMode.SAME_STEP
+    singles = [gym.make("quadsim/Recover-v0", **options) for _ in range(n)]
+    obs, _ = venv.reset(seed=seed)
+    for i, env in enumerate(singles):
+        o, _ = env.reset(seed=seed + i)
+        np.testing.assert_array_equal(obs[i], o)
+    rng = np.random.default_rng(0)
+    resets = 0
+    for _ in range(steps):
+        A = rng.uniform(-1, 1, venv.action_space.shape).astype(np.float32)
+        obs, rew, term, trunc, info = venv.step(A)
+        for i, env in enumerate(singles):
+            o, r, te, tr, _ = env.step(A[i])
+            assert (r, te, tr) == (rew[i], term[i], trunc[i])
+            if te or tr:
+                np.testing.assert_array_equal(info["final_obs"][i], o)
+                o, _ = env.reset()
+                resets += 1
+            np.testing.assert_array_equal(obs[i], o)
+    assert resets >= n  # the comparison went through autoresets
+
+
+def test_domain_randomisation_draws_per_reset_seeded():
+    vary = [{"key": "vehicle.mass", "distribution": "uniform", "low": 0.025, "high": 0.033}]
+    env = gym.make("quadsim/Hover-v0", randomize=vary).unwrapped
+    masses = []
+    for seed in (1, 1, 2):
+        env.reset(seed=seed)
+        masses.append(env.core.sim._plants.PV[0, 0])
+    assert masses[0] == masses[1] != masses[2]
+    assert all(0.025 <= m <= 0.033 for m in masses)
+    with pytest.raises(ValueError, match="randomize: key 'wind.velocity' is not a vehicle key"):
+        gym.make("quadsim/Hover-v0", randomize=[{"key": "wind.velocity", "distribution": "choice", "values": [[1, 0, 0]]}])
+
+
+def test_bad_task_option_names_it():
+    with pytest.raises(ValueError, match="shape: unknown 'square'"):
+        gym.make("quadsim/Track-v0", shape="square")

@@ -1,0 +1,108 @@
+"""The steppable simulator: bit-equal to quadsim.simulate open loop, batch equals single, action modes act."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+import quadsim
+from quadsim.gym.simulators import BatchSimulator, Simulator, scenario_setup
+from quadsim.model.frames import Frame
+from quadsim.sim.columns import trajectory_table
+from quadsim.sim.stepper import action_mode
+
+GYM_BASE = {"vehicle": {"preset": "crazyflie2"}, "controller": {"type": "geometric"},
+            "reference": {"type": "setpoint", "position": [0.0, 0.0, -1.0]},
+            "simulation": {"duration": 2.0, "dt": 0.001}}
+
+
+def _stepped_table(name: str, overrides: tuple[str, ...]) -> tuple[np.ndarray, np.ndarray]:
+    setup = scenario_setup(name, overrides)
+    assert setup.command.times.shape[0] == 1  # a constant command: the stepper's zero-order hold is exact
+    sim = Simulator(setup, action="rotor_speed" if setup.command.kind == 0 else "rotor_thrust")
+    X = [sim.reset()]
+    for _ in range(len(setup.t_grid) - 1):
+        X.append(sim.step(setup.command.values[0]))
+    X = np.array(X)
+    nb = 13
+    omega = X[:, nb:] if X.shape[1] > nb else np.repeat(sim.omega[None], len(X), 0)
+    table = trajectory_table(setup.t_grid, X[:, :nb], setup.model, omega, setup.frame)
+    result = quadsim.simulate(name, overrides=overrides)
+    return table, result.data[:, :table.shape[1]]
+
+
+@pytest.mark.parametrize("name", ["damped-spin", "rotor-failure"])
+def test_rotor_speed_steps_equal_simulate_to_the_bit(name):
+    """Open loop, constant command: the papers' plant (damped-spin) and the effects plant with a
+    rotor fault (rotor-failure) stepped one physics step per call equal quadsim.simulate exactly."""
+    stepped, simulated = _stepped_table(name, ("simulation.duration=0.5",))
+    assert stepped.shape == simulated.shape
+    assert np.abs(stepped[-1, 3:6]).max() > 0 or np.abs(stepped[-1, 10:13]).max() > 0  # it moved
+    np.testing.assert_array_equal(stepped, simulated)
+
+
+def test_batch_equals_single_to_the_bit():
+    rng = np.random.default_rng(3)
+    setup = scenario_setup(GYM_BASE)
+    n = 5
+    batch = BatchSimulator(setup, n, action="ctbr", control_hz=100.0)
+    singles = [Simulator(setup, action="ctbr", control_hz=100.0) for _ in range(n)]
+    for s in singles:
+        s.reset()
+    for _ in range(30):
+        A = np.column_stack([rng.uniform(0.2, 0.4, n), rng.uniform(-2, 2, (n, 3))])
+        batch.step(A)
+        for i, s in enumerate(singles):
+            s.step(A[i])
+    np.testing.assert_array_equal(batch.X, np.array([s.state for s in singles]))
+    assert np.abs(batch.X[:, 10:13]).max() > 0.1
+
+
+def test_position_mode_reaches_the_set_point():
+    sim = Simulator.from_scenario(GYM_BASE, action="position", control_hz=100.0)
+    sim.reset()
+    for _ in range(300):
+        x = sim.step([0.5, -0.3, -1.2, 0.2])
+    np.testing.assert_allclose(x[:3], [0.5, -0.3, -1.2], atol=1e-3)
+
+
+def test_velocity_mode_reaches_the_set_point():
+    sim = Simulator.from_scenario(GYM_BASE, action="velocity", control_hz=100.0)
+    sim.reset()
+    for _ in range(200):
+        sim.step([1.0, 0.0, 0.0, 0.0])
+    v_B = sim.state[3:6]  # yaw 0, level: body = world axes to first order
+    np.testing.assert_allclose(v_B, [1.0, 0.0, 0.0], atol=2e-2)
+
+
+def test_attitude_and_rate_modes_follow_the_command():
+    sim = Simulator.from_scenario(GYM_BASE, action="ct_attitude", control_hz=100.0)
+    sim.reset()
+    m_g = sim.batch.setup.control.nominal.hover_thrust
+    for _ in range(50):
+        x = sim.step([m_g, 0.2, 0.0, 0.0])
+    roll = np.arctan2(2 * (x[6] * x[7] + x[8] * x[9]), 1 - 2 * (x[7] ** 2 + x[8] ** 2))
+    assert roll == pytest.approx(0.2, abs=5e-3)
+    rate = Simulator.from_scenario(GYM_BASE, action="ctbr", control_hz=100.0)
+    rate.reset()
+    for _ in range(20):  # first order, time constant 1 / k_omega
+        x = rate.step([m_g, 1.5, 0.0, 0.0])
+    assert x[10] == pytest.approx(1.5, abs=1e-2)
+
+
+def test_bad_arguments_name_the_key():
+    setup = scenario_setup(GYM_BASE)
+    with pytest.raises(ValueError, match="action: unknown 'thrust'"):
+        action_mode("thrust")
+    with pytest.raises(ValueError, match="control_hz"):
+        Simulator(setup, control_hz=300.0)
+    with pytest.raises(ValueError, match="state: 12 columns"):
+        Simulator(setup).reset(state=np.zeros(12))
+
+
+def test_diverged_vehicle_is_frozen_and_flagged():
+    sim = Simulator.from_scenario(GYM_BASE, action="rotor_speed")
+    sim.reset(state=np.r_[np.zeros(6), [1.0, 0, 0, 0], [np.inf, 0, 0]])
+    sim.step(np.full(4, 1000.0))
+    assert sim.status is quadsim.RunStatus.DIVERGED
+    assert Frame.NED  # frame enum present for the table
