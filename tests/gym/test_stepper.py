@@ -9,7 +9,7 @@ import quadsim
 from quadsim.gym.simulators import BatchSimulator, Simulator, scenario_setup
 from quadsim.model.frames import Frame
 from quadsim.sim.columns import trajectory_table
-from quadsim.sim.stepper import action_mode
+from quadsim.sim.stepper import PARALLEL_MIN_VEHICLES, action_mode
 
 GYM_BASE = {"vehicle": {"preset": "crazyflie2"}, "controller": {"type": "geometric"},
             "reference": {"type": "setpoint", "position": [0.0, 0.0, -1.0]},
@@ -42,10 +42,12 @@ def test_rotor_speed_steps_equal_simulate_to_the_bit(name):
 
 
 def test_batch_equals_single_to_the_bit():
+    """The parallel kernel (prange over vehicles) against one serial simulator per vehicle."""
     rng = np.random.default_rng(3)
     setup = scenario_setup(GYM_BASE)
-    n = 5
+    n = PARALLEL_MIN_VEHICLES
     batch = BatchSimulator(setup, n, action="ctbr", control_hz=100.0)
+    assert batch._parallel
     singles = [Simulator(setup, action="ctbr", control_hz=100.0) for _ in range(n)]
     for s in singles:
         s.reset()

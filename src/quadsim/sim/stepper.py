@@ -47,6 +47,10 @@ from quadsim.sim.step_kernels import (ActionMode, StepControl, StepPlants, StepS
 #: of the hover speed (thrust-to-weight 4).
 DEFAULT_SPEED_MAX_OVER_HOVER = 2.0
 
+#: Fewer vehicles than this step one after the other even with ``parallel``: waking the thread
+#: pool costs more than they do (the numbers are the same either way).
+PARALLEL_MIN_VEHICLES = 64
+
 #: Action names accepted by the simulators (lower case of :class:`ActionMode`).
 ACTION_NAMES = tuple(m.name.lower() for m in ActionMode)
 
@@ -113,7 +117,8 @@ class BatchSimulator:
     params : sequence of VehicleParams, optional
         One simulated vehicle per row (default: the setup's plant for all); same rotor count.
     parallel : bool
-        Run the vehicles in parallel (``numba.prange``); the numbers are the same either way.
+        Run the vehicles in parallel (``numba.prange``; from :data:`PARALLEL_MIN_VEHICLES` vehicles);
+        the numbers are the same either way.
     """
 
     def __init__(self, setup: Setup, n: int = 1, *, action: str | ActionMode = "rotor_speed",
@@ -157,7 +162,7 @@ class BatchSimulator:
         self._st = StepState(np.empty((self.n, nx)), np.zeros(self.n, dtype=np.int64), np.zeros((self.n, CS_SIZE)),
                              np.zeros((self.n, self.n_rotors)), np.zeros(self.n, dtype=np.int64))
         self._sc = scratch(self.n, nx, self.n_rotors, PV_SIZE)
-        self._parallel = bool(parallel)
+        self._parallel = bool(parallel) and self.n >= PARALLEL_MIN_VEHICLES
         self._A = np.zeros((self.n, self.action_size))
         self.reset()
 
