@@ -29,10 +29,9 @@ from typing import Any
 
 import numpy as np
 
-from quadsim.gym.kernels import initial_states, observe
+from quadsim.gym.kernels import initial_states, observe, scale_actions, score
 from quadsim.gym.randomize import Randomizer
 from quadsim.gym.simulators import scenario_setup
-from quadsim.integrate.status import RunStatus
 from quadsim.model.state import AttitudeModel
 from quadsim.sim.step_kernels import ActionMode
 from quadsim.sim.stepper import BatchSimulator, action_mode
@@ -103,11 +102,6 @@ def task_config(**kwargs: Any) -> TaskConfig:
     return TaskConfig(**kwargs)
 
 
-def _piecewise(a: np.ndarray, lo: np.ndarray | float, mid: np.ndarray | float, hi: np.ndarray | float) -> np.ndarray:
-    """[-1, 1] -> [lo, hi] linear on each side of 0 -> mid."""
-    return np.where(a >= 0.0, mid + a * (hi - mid), mid + a * (mid - lo))
-
-
 class TaskCore:
     """N vehicles flying one task over a scenario (see the module docstring).
 
@@ -151,7 +145,17 @@ class TaskCore:
         self.V_T = np.zeros((n, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
         self.err = np.zeros((n, 4))
-        self._cos_tilt_min = math.cos(math.radians(cfg.max_tilt_deg)) if cfg.max_tilt_deg < 180.0 else -2.0
+        cos_tilt_min = math.cos(math.radians(cfg.max_tilt_deg)) if cfg.max_tilt_deg < 180.0 else -2.0
+        self._limits = np.array([self.ground_z, cfg.max_distance, cos_tilt_min])
+        self._weights = np.array([cfg.w_vel, cfg.w_rate, cfg.w_action, cfg.crash_penalty])
+        self._LO, self._MID, self._HI = self._scales()
+        self._phys = np.zeros((n, self.action_size))
+        self._da2 = np.zeros(n)
+        self.reward = np.zeros(n)
+        self.terminated = np.zeros(n, dtype=bool)
+        self.truncated = np.zeros(n, dtype=bool)
+        self._moving = cfg.task == "track"
+        self.P_T, self.V_T = self.targets(np.zeros(n))
 
     # -- targets ---------------------------------------------------------------------------------
     def targets(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -175,31 +179,30 @@ class TaskCore:
         return P, V
 
     # -- actions ---------------------------------------------------------------------------------
-    def physical(self, a: np.ndarray) -> np.ndarray:
-        """Normalised actions (N, na) in [-1, 1] -> the simulator's physical actions (docs/gym.md)."""
-        a = np.clip(np.asarray(a, dtype=float), -1.0, 1.0)
+    def _scales(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """Per action column the physical values at a = -1, 0, +1 (docs/gym.md, action table)."""
         m, cfg = self.mode, self.cfg
         if m is ActionMode.ROTOR_SPEED:
-            return _piecewise(a, self.w_lo, self.w_hover, self.w_hi)
+            return self.w_lo.copy(), np.full(self.n_rot, self.w_hover), self.w_hi.copy()
         if m is ActionMode.ROTOR_THRUST:
-            T_h = self.T_hover / self.n_rot
-            return _piecewise(a, self.k_F * self.w_lo ** 2, T_h, self.k_F * self.w_hi ** 2)
-        out = np.empty_like(a)
-        if m in (ActionMode.CTBR, ActionMode.CT_ATTITUDE):
-            out[:, 0] = _piecewise(a[:, 0], 0.0, self.T_hover, self.T_max)
-            if m is ActionMode.CTBR:
-                out[:, 1:] = a[:, 1:] * cfg.body_rate_max
-            else:
-                out[:, 1:3] = a[:, 1:3] * math.radians(cfg.tilt_max_deg)
-                out[:, 3] = a[:, 3] * math.pi
-            return out
-        if m is ActionMode.VELOCITY:
-            out[:, :3] = a[:, :3] * cfg.speed_max
-        else:
-            P_T, _ = self.targets(self.sim.time)
-            out[:, :3] = P_T + a[:, :3] * cfg.offset_max
-        out[:, 3] = a[:, 3] * math.pi
-        return out
+            return self.k_F * self.w_lo ** 2, np.full(self.n_rot, self.T_hover / self.n_rot), self.k_F * self.w_hi ** 2
+        if m is ActionMode.CTBR:
+            hi = np.array([self.T_max, cfg.body_rate_max, cfg.body_rate_max, cfg.body_rate_max])
+            return np.array([0.0, *-hi[1:]]), np.array([self.T_hover, 0.0, 0.0, 0.0]), hi
+        if m is ActionMode.CT_ATTITUDE:
+            t = math.radians(cfg.tilt_max_deg)
+            return (np.array([0.0, -t, -t, -math.pi]), np.array([self.T_hover, 0.0, 0.0, 0.0]),
+                    np.array([self.T_max, t, t, math.pi]))
+        s = cfg.speed_max if m is ActionMode.VELOCITY else cfg.offset_max
+        hi = np.array([s, s, s, math.pi])
+        return -hi, np.zeros(4), hi
+
+    def physical(self, a: np.ndarray) -> np.ndarray:
+        """Normalised actions (N, na) in [-1, 1] -> the simulator's physical actions (docs/gym.md);
+        the previous action becomes ``a`` (clipped)."""
+        scale_actions(np.asarray(a).reshape(self.n, self.action_size), self._LO, self._MID, self._HI, self.P_T,
+                      self.mode is ActionMode.POSITION, self.prev, self._da2, self._phys)
+        return self._phys
 
     # -- episodes --------------------------------------------------------------------------------
     def reset(self, rngs: list[np.random.Generator], mask: np.ndarray | None = None) -> None:
@@ -232,22 +235,15 @@ class TaskCore:
         self._observe()
 
     def _observe(self) -> None:
-        self.P_T, self.V_T = self.targets(self.sim.time)
+        if self._moving:
+            self.P_T, self.V_T = self.targets(self.sim.time)
         observe(self.sim.X, self.P_T, self.V_T, self.prev, self.cfg.attitude == "quaternion", self.obs, self.err)
 
     def step(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Advance every vehicle one agent step; returns (reward, terminated, truncated) (N,)."""
-        a = np.clip(np.asarray(a, dtype=float).reshape(self.n, self.action_size), -1.0, 1.0)
+        """Advance every vehicle one agent step; returns (reward, terminated, truncated) (N,),
+        buffers that the next step overwrites."""
         self.sim.step(self.physical(a))
-        da = a - self.prev
-        self.prev = a
-        self.steps += 1
         self._observe()
-        cfg, e = self.cfg, self.err
-        reward = 1.0 - e[:, 0] - cfg.w_vel * e[:, 1] - cfg.w_rate * e[:, 2] - cfg.w_action * np.sum(da * da, axis=1)
-        X = self.sim.X
-        terminated = ((X[:, 2] > self.ground_z) | (e[:, 0] > cfg.max_distance) | (e[:, 3] < self._cos_tilt_min)
-                      | (self.sim.status != int(RunStatus.COMPLETED)))
-        reward = np.where(terminated, reward - cfg.crash_penalty, reward)
-        truncated = (self.steps >= cfg.max_steps) & ~terminated
-        return reward, terminated, truncated
+        score(self.err, self.sim.X, self.sim.status, self._da2, self._limits, self._weights, self.steps,
+              self.cfg.max_steps, self.reward, self.terminated, self.truncated)
+        return self.reward, self.terminated, self.truncated

@@ -75,3 +75,47 @@ def initial_states(P_W: np.ndarray, V_W: np.ndarray, EUL: np.ndarray, W_B: np.nd
             x[I_P + k] = P_W[i, k]
             x[I_V + k] = R[0, k] * V_W[i, 0] + R[1, k] * V_W[i, 1] + R[2, k] * V_W[i, 2]  # v_B = R^T v_W
             x[I_W_QUAT + k] = W_B[i, k]
+
+
+@njit(cache=True, error_model="numpy")
+def scale_actions(A: np.ndarray, LO: np.ndarray, MID: np.ndarray, HI: np.ndarray, P_T: np.ndarray, add_target: bool,
+                  prev: np.ndarray, da2: np.ndarray, out: np.ndarray) -> None:
+    """Normalised actions ``A`` (N, na) -> physical ``out``: each column clipped to [-1, 1] and
+    mapped linearly on each side of 0 onto [LO, MID] and [MID, HI]; with ``add_target`` the
+    first three columns are offsets from the target ``P_T``. ``prev`` (the previous clipped
+    action) becomes this one; ``da2`` gets the squared norm of the change."""
+    for i in range(A.shape[0]):
+        s = 0.0
+        for j in range(A.shape[1]):
+            v = min(max(float(A[i, j]), -1.0), 1.0)
+            d = v - prev[i, j]
+            s += d * d
+            prev[i, j] = v
+            if v >= 0.0:
+                out[i, j] = MID[j] + v * (HI[j] - MID[j])
+            else:
+                out[i, j] = MID[j] + v * (MID[j] - LO[j])
+            if add_target and j < 3:
+                out[i, j] += P_T[i, j]
+        da2[i] = s
+
+
+@njit(cache=True, error_model="numpy")
+def score(err: np.ndarray, X: np.ndarray, status: np.ndarray, da2: np.ndarray, limits: np.ndarray,
+          weights: np.ndarray, steps: np.ndarray, max_steps: int, reward: np.ndarray, terminated: np.ndarray,
+          truncated: np.ndarray) -> None:
+    """Reward, termination and truncation of a step (quadsim.gym.core); counts the step in ``steps``.
+
+    ``limits`` = (ground z [m] NED, max distance [m], cos of the max tilt); ``weights`` =
+    (w_vel, w_rate, w_action, crash_penalty); ``err`` rows from :func:`observe`.
+    """
+    for i in range(err.shape[0]):
+        steps[i] += 1
+        r = 1.0 - err[i, 0] - weights[0] * err[i, 1] - weights[1] * err[i, 2] - weights[2] * da2[i]
+        done = (X[i, I_P + 2] > limits[0] or err[i, 0] > limits[1] or err[i, 3] < limits[2] or status[i] != 0
+                or not math.isfinite(r))
+        if done:
+            r = (r if math.isfinite(r) else 0.0) - weights[3]
+        reward[i] = r
+        terminated[i] = done
+        truncated[i] = (not done) and steps[i] >= max_steps

@@ -50,7 +50,7 @@ class QuadVectorEnv(VectorEnv):
 
     def step(self, actions):
         c = self.core
-        reward, terminated, truncated = c.step(actions)
+        reward, terminated, truncated = (v.copy() for v in c.step(actions))
         infos = self._infos()
         done = terminated | truncated
         if done.any():
