@@ -150,7 +150,32 @@ def case_circle_rotorpy(n: int, steps: int, repeats: int) -> tuple[float, str]:
     return _time(run, max(1, repeats // 2)), "RotorPy 3, SE3 control, circle, 100 Hz (solve_ivp per step)"
 
 
+#: Physics steps per env step of the vector-env cases (agent 100 Hz over 1 kHz physics).
+GYM_SUB_STEPS = 10
+
+
+def case_gym_vector(action: str, n: int, steps: int, repeats: int) -> tuple[float, str]:
+    """The Gymnasium vector env (optional `gym` extra), hover task, ``steps`` physics steps =
+    ``steps / 10`` env steps of the whole ``step`` (scaling, batch kernel, observation, reward, autoreset)."""
+    import gymnasium as gym
+
+    import quadsim.gym  # noqa: F401
+
+    env = gym.make_vec("quadsim/Hover-v0", num_envs=n, vectorization_mode="vector_entry_point", action=action,
+                       max_steps=10 ** 9, max_distance=1e9)
+    env.reset(seed=0)
+    A = np.zeros(env.action_space.shape, dtype=np.float32)
+
+    def run() -> None:
+        for _ in range(steps // GYM_SUB_STEPS):
+            env.step(A)
+
+    return _time(run, repeats), f"gym vector env, {action}, 100 Hz agent / 1 kHz physics (env-steps/s = 1/10)"
+
+
 CASES = {
+    "gym_vector_rotor_speed": lambda n, s, r: case_gym_vector("rotor_speed", n, s, r),
+    "gym_vector_ctbr": lambda n, s, r: case_gym_vector("ctbr", n, s, r),
     "circle_quadsim": case_circle_quadsim,
     "circle_rotorpy": case_circle_rotorpy,
     "open_loop_rk4": case_open_loop_rk4,
@@ -259,6 +284,9 @@ def run(quick: bool = False, progress=None) -> list[Row]:
         ("closed_loop_geometric", 1, 20_000 if quick else 200_000),
         ("closed_loop_geometric", big, 20 if quick else 100),
     ]
+    for case in ("gym_vector_rotor_speed", "gym_vector_ctbr"):
+        plan += [(case, 1, 2_000 if quick else 20_000), (case, 1024, 200 if quick else 1_000),
+                 (case, 16_384, 100 if quick else 300)]
     rows = []
     for case, n, steps in plan:
         if progress:
