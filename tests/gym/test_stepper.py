@@ -7,7 +7,6 @@ import pytest
 
 import quadsim
 from quadsim.gym.simulators import BatchSimulator, Simulator, scenario_setup
-from quadsim.model.frames import Frame
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.stepper import PARALLEL_MIN_VEHICLES, action_mode
 
@@ -107,4 +106,27 @@ def test_diverged_vehicle_is_frozen_and_flagged():
     sim.reset(state=np.r_[np.zeros(6), [1.0, 0, 0, 0], [np.inf, 0, 0]])
     sim.step(np.full(4, 1000.0))
     assert sim.status is quadsim.RunStatus.DIVERGED
-    assert Frame.NED  # frame enum present for the table
+    frozen = sim.state
+    sim.step(np.full(4, 1000.0))
+    np.testing.assert_array_equal(sim.state, frozen)
+
+
+def test_effects_batch_equals_single_to_the_bit():
+    """The parallel effects kernel (motor dynamics, drag, a rotor fault) against serial simulators."""
+    setup = scenario_setup("motors-geometric", ("simulation.duration=0.5",))
+    assert setup.effects.on
+    n = PARALLEL_MIN_VEHICLES
+    batch = BatchSimulator(setup, n, action="velocity")
+    single = Simulator(setup, action="velocity")
+    rng = np.random.default_rng(5)
+    A = np.column_stack([rng.uniform(-1, 1, (n, 3)), rng.uniform(-1, 1, n)])
+    states = []
+    for i in range(n):
+        single.reset()
+        for _ in range(20):
+            single.step(A[i])
+        states.append(single.state)
+    for _ in range(20):
+        batch.step(A)
+    np.testing.assert_array_equal(batch.X, np.array(states))
+    assert batch.X.shape[1] > 13  # motor speeds are states

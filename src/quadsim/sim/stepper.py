@@ -35,6 +35,7 @@ from quadsim.integrate.rk import kernel_stages
 from quadsim.integrate.status import RunStatus
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.model.effects import EP_W_MAX, EP_W_MIN
+from quadsim.model.frames import Frame
 from quadsim.model.params import PV_SIZE, VehicleParams
 from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
@@ -244,8 +245,6 @@ class BatchSimulator:
 
     def table(self) -> np.ndarray:
         """The vehicles' rows in the result-table columns :attr:`table_columns` (NED)."""
-        from quadsim.model.frames import Frame
-
         nb = state_size(self.model)
         return trajectory_table(self.time, np.ascontiguousarray(self._st.X[:, :nb]), self.model, self.omega, Frame.NED)
 
