@@ -12,6 +12,7 @@ import numpy as np
 from numba import njit
 
 from quadsim.model.rotation import rot_from_quat
+from quadsim.model.state import Q_WB, V_B
 
 
 @njit(cache=True, error_model="numpy")
@@ -105,9 +106,9 @@ def quat_conj_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
 def attitude_and_world_velocity(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """``R_WB`` (3, 3) from the state's quaternion and the world velocity ``v_W = R_WB v_B`` [m/s]."""
     R = np.empty((3, 3))
-    rot_from_quat(x[6:10], R)
+    rot_from_quat(x[Q_WB], R)
     v_W = np.empty(3)
-    matvec(R, x[3:6], v_W)
+    matvec(R, x[V_B], v_W)
     return R, v_W
 
 
@@ -161,8 +162,3 @@ def clamp(x: float, lo: float, hi: float) -> float:
     """``x`` limited to ``[lo, hi]``."""
     return lo if x < lo else (hi if x > hi else x)
 
-
-@njit(cache=True, error_model="numpy")
-def wrap_pi(a: float) -> float:
-    """Angle wrapped into (-pi, pi]."""
-    return math.pi - ((math.pi - a) % (2.0 * math.pi))

@@ -21,6 +21,7 @@ from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from quadsim.control.geometric import geometric_step
 from quadsim.control.layout import CS_SAT, CS_SIZE, CtrlKind
@@ -80,11 +81,84 @@ def controller_step(kind: int, t: float, x: np.ndarray, ref: np.ndarray, gains: 
 
 
 class ControllerInputs(NamedTuple):
-    """A built-in controller as the compiled closed loop reads it (stacked over vehicles in a batch)."""
+    """A built-in controller as the compiled closed loop reads it (stacked over vehicles in a batch).
+
+    The kind is in the type as well (:class:`PIDInputs`, :class:`LQRInputs`,
+    :class:`GeometricInputs`, made by :func:`controller_arrays`), so a compiled loop compiles only
+    its controller (:func:`builtin_step`); this generic form dispatches on ``kind`` at run time.
+    """
 
     kind: int  # CtrlKind code
     gains: np.ndarray  # packed gain vector (layout quadsim.control.layout)
     state: np.ndarray  # (CS_SIZE,) controller state: initial on entry, final on return
+
+
+class PIDInputs(NamedTuple):
+    """:class:`ControllerInputs` of the PID controller."""
+
+    kind: int
+    gains: np.ndarray
+    state: np.ndarray
+
+
+class LQRInputs(NamedTuple):
+    """:class:`ControllerInputs` of the LQR controller."""
+
+    kind: int
+    gains: np.ndarray
+    state: np.ndarray
+
+
+class GeometricInputs(NamedTuple):
+    """:class:`ControllerInputs` of the geometric controller."""
+
+    kind: int
+    gains: np.ndarray
+    state: np.ndarray
+
+
+_INPUTS = {CtrlKind.PID: PIDInputs, CtrlKind.LQR: LQRInputs, CtrlKind.GEOMETRIC: GeometricInputs}
+_STEP = {PIDInputs: pid_step, LQRInputs: lqr_step, GeometricInputs: geometric_step}
+
+
+def controller_arrays(kind: int, gains: np.ndarray, state: np.ndarray):
+    """The kind's :class:`ControllerInputs` class holding ``gains`` and ``state`` (one vehicle or stacked)."""
+    return _INPUTS[CtrlKind(kind)](int(kind), gains, state)
+
+
+def builtin_step(ctrl, t: float, x: np.ndarray, ref: np.ndarray, wrench: np.ndarray) -> None:
+    """One update of the built-in controller ``ctrl`` (``ctrl.state`` in place) into ``wrench``.
+
+    Compiled, the controller is chosen by the type of ``ctrl`` (no other kind is compiled).
+    """
+    controller_step(ctrl.kind, t, x, ref, ctrl.gains, ctrl.state, wrench)
+
+
+@overload(builtin_step, jit_options={"error_model": "numpy"})
+def _builtin_step(ctrl, t, x, ref, wrench):
+    step = _STEP.get(getattr(ctrl, "instance_class", None))
+    if step is None:
+        def generic(ctrl, t, x, ref, wrench):
+            controller_step(ctrl.kind, t, x, ref, ctrl.gains, ctrl.state, wrench)
+        return generic
+
+    def impl(ctrl, t, x, ref, wrench):
+        step(t, x, ref, ctrl.gains, ctrl.state, wrench)
+    return impl
+
+
+def controller_row(ctrls, i: int):
+    """Vehicle ``i`` of stacked controller inputs, with its own copy of the state."""
+    return type(ctrls)(ctrls.kind, ctrls.gains[i], ctrls.state[i].copy())
+
+
+@overload(controller_row)
+def _controller_row(ctrls, i):
+    cls = ctrls.instance_class
+
+    def impl(ctrls, i):
+        return cls(ctrls.kind, ctrls.gains[i], ctrls.state[i].copy())
+    return impl
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -126,5 +200,5 @@ class BuiltinController:
 
 
 def controller_inputs(controller: BuiltinController) -> ControllerInputs:
-    """The :class:`ControllerInputs` of ``controller``: kind, gain vector and a fresh initial state."""
-    return ControllerInputs(int(controller.kind), controller.vector, controller.init())
+    """The kernel input of ``controller``: kind, gain vector and a fresh initial state (:func:`controller_arrays`)."""
+    return controller_arrays(int(controller.kind), controller.vector, controller.init())

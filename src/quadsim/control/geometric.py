@@ -45,6 +45,7 @@ from numba import njit
 from quadsim.control._math import (attitude_and_world_velocity, body_torque, clamp, cross, desired_rotation, dot3,
                                    matTvec, matvec, norm3, quat_conj_mul, quat_from_rot)
 from quadsim.control.layout import CS_INT_A, CS_SAT, G_DT, G_GRAV, G_HEAD, G_J, G_MASS, G_TMAX, G_TMIN
+from quadsim.model.state import I_P, Q_WB, W_B_QUAT
 from quadsim.traj.flat import REF_ACC, REF_JERK, REF_POS, REF_SNAP, REF_VEL, REF_YAW, REF_YAWACC, REF_YAWRATE
 
 GE_KX = slice(G_HEAD, G_HEAD + 3)  # position gain k_x per axis (world) [1/s^2]
@@ -150,11 +151,11 @@ def geometric_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: 
     m, grav, dt = g[G_MASS], g[G_GRAV], g[G_DT]
     J = g[G_J]
     R, v_W = attitude_and_world_velocity(x)
-    w = x[10:13]
+    w = x[W_B_QUAT]
     eI = cs[CS_INT_A]
     A = np.empty(3)
     for i in range(3):
-        ex = x[i] - ref[REF_POS.start + i]
+        ex = x[I_P + i] - ref[REF_POS.start + i]
         ev = v_W[i] - ref[REF_VEL.start + i]
         ki = g[GE_KI.start + i]
         if ki > 0.0:
@@ -188,7 +189,7 @@ def geometric_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: 
         q_c = np.empty(4)
         quat_from_rot(R_c, q_c)
         q_e = np.empty(4)
-        quat_conj_mul(q_c, x[6:10], q_e)
+        quat_conj_mul(q_c, x[Q_WB], q_e)
         sgn = 1.0 if q_e[0] >= 0.0 else -1.0
         for i in range(3):
             e_R[i] = 2.0 * sgn * q_e[1 + i]

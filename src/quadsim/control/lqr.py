@@ -35,9 +35,11 @@ import math
 import numpy as np
 from numba import njit
 
-from quadsim.control._math import attitude_and_world_velocity, clamp, cross, flat_matvec, wrap_pi
+from quadsim.control._math import attitude_and_world_velocity, clamp, cross, flat_matvec
 from quadsim.control.layout import CS_INT_A, CS_SAT, G_DT, G_GRAV, G_HEAD, G_J, G_MASS, G_TMAX, G_TMIN
+from quadsim.model.frames import wrap_pi
 from quadsim.model.rotation import euler_from_quat
+from quadsim.model.state import I_EULER, I_P, I_PITCH, I_V, I_W_EULER, I_W_QUAT, NX_EULER, Q_WB, W_B_QUAT
 from quadsim.traj.flat import REF_ACC, REF_JERK, REF_POS, REF_SNAP, REF_VEL, REF_YAW, REF_YAWACC, REF_YAWRATE
 
 #: Error-state size with integral action: 12 hover states + 3 position integrals.
@@ -67,20 +69,22 @@ def lqr_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
     J = g[G_J]
     R, v = attitude_and_world_velocity(x)
     eul = np.empty(3)
-    euler_from_quat(x[6:10], eul)
+    euler_from_quat(x[Q_WB], eul)
     psi = ref[REF_YAW]
     c, s = math.cos(psi), math.sin(psi)
     e = np.empty(NE_LQR)
     d = np.empty(3)
     h = np.empty(3)
     for i in range(3):
-        d[i] = x[i] - ref[REF_POS.start + i]
+        d[i] = x[I_P + i] - ref[REF_POS.start + i]
     _heading(c, s, d, h)
-    e[0], e[1], e[2] = h[0], h[1], h[2]
+    for i in range(3):
+        e[I_P + i] = h[i]
     for i in range(3):
         d[i] = v[i] - ref[REF_VEL.start + i]
     _heading(c, s, d, h)
-    e[3], e[4], e[5] = h[0], h[1], h[2]
+    for i in range(3):
+        e[I_V + i] = h[i]
     a_H = np.empty(3)
     j_H = np.empty(3)
     s_H = np.empty(3)
@@ -90,16 +94,16 @@ def lqr_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
     tilt = g[LQ_TILT]
     phi_r = clamp(a_H[1] / grav, -tilt, tilt)
     theta_r = clamp(-a_H[0] / grav, -tilt, tilt)
-    e[6] = wrap_pi(eul[0] - phi_r)
-    e[7] = eul[1] - theta_r
-    e[8] = wrap_pi(eul[2] - psi)
+    e[I_EULER] = wrap_pi(eul[0] - phi_r)
+    e[I_PITCH] = eul[1] - theta_r
+    e[I_EULER + 2] = wrap_pi(eul[2] - psi)
     w_r0, w_r1, w_r2 = j_H[1] / grav, -j_H[0] / grav, ref[REF_YAWRATE]
-    e[9] = x[10] - w_r0
-    e[10] = x[11] - w_r1
-    e[11] = x[12] - w_r2
+    e[I_W_EULER] = x[I_W_QUAT] - w_r0  # e: the Euler-form state error (quadsim.model.state)
+    e[I_W_EULER + 1] = x[I_W_QUAT + 1] - w_r1
+    e[I_W_EULER + 2] = x[I_W_QUAT + 2] - w_r2
     eI = cs[CS_INT_A]
     for i in range(3):
-        e[12 + i] = eI[i]
+        e[NX_EULER + i] = eI[i]
     u = np.zeros(4)
     for k in range(4):
         acc = 0.0
@@ -112,9 +116,9 @@ def lqr_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
     tau_ff = np.empty(3)
     flat_matvec(J, alpha_r, tau_ff)
     Jw = np.empty(3)
-    flat_matvec(J, x[10:13], Jw)
+    flat_matvec(J, x[W_B_QUAT], Jw)
     gyro = np.empty(3)
-    cross(x[10:13], Jw, gyro)
+    cross(x[W_B_QUAT], Jw, gyro)
     for i in range(3):  # feed-forward + LQR + gyroscopic compensation (zero at hover)
         wrench[1 + i] = tau_ff[i] + u[1 + i] + gyro[i]
     if cs[CS_SAT] < 0.5:  # integral of the heading-frame position error, frozen while saturated

@@ -35,6 +35,7 @@ from quadsim.control._math import attitude_and_world_velocity, body_torque, clam
 from quadsim.control.layout import (CS_INT_A, CS_INT_B, CS_PREV_A, CS_PREV_B, CS_SAT, CS_STARTED, G_DT, G_GRAV,
                                     G_HEAD, G_J, G_MASS, G_TMAX, G_TMIN)
 from quadsim.model.rotation import quat_multiply
+from quadsim.model.state import I_P, Q_WB, W_B_QUAT
 from quadsim.traj.flat import REF_ACC, REF_POS, REF_VEL, REF_YAW, REF_YAWRATE
 
 PI_KP = slice(G_HEAD, G_HEAD + 3)  # position P (x, y, z) [1/s]
@@ -85,14 +86,14 @@ def pid_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
     m, grav, dt = g[G_MASS], g[G_GRAV], g[G_DT]
     J = g[G_J]
     R, v = attitude_and_world_velocity(x)
-    w = x[10:13]
+    w = x[W_B_QUAT]
     started = cs[CS_STARTED] > 0.5
     frozen = cs[CS_SAT] > 0.5
 
     # 1. position P -> velocity setpoint (with limits)
     v_sp = np.empty(3)
     for i in range(3):
-        v_sp[i] = g[PI_KP.start + i] * (ref[REF_POS.start + i] - x[i]) + g[PI_FF_VEL] * ref[REF_VEL.start + i]
+        v_sp[i] = g[PI_KP.start + i] * (ref[REF_POS.start + i] - x[I_P + i]) + g[PI_FF_VEL] * ref[REF_VEL.start + i]
     vh = math.sqrt(v_sp[0] * v_sp[0] + v_sp[1] * v_sp[1])
     if vh > g[PI_VMAX_XY]:
         v_sp[0] *= g[PI_VMAX_XY] / vh
@@ -122,7 +123,7 @@ def pid_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
     wrench[0] = clamp(-(F[0] * R[0, 2] + F[1] * R[1, 2] + F[2] * R[2, 2]), g[G_TMIN], g[G_TMAX])
 
     # 3. attitude P on the quaternion error, roll/pitch before yaw (PX4 AttitudeControl)
-    q = x[6:10]
+    q = x[Q_WB]
     q_d = np.empty(4)
     quat_from_rot(R_d, q_d)
     ez0, ez1, ez2 = R[0, 2], R[1, 2], R[2, 2]

@@ -34,6 +34,7 @@ from quadsim.control import lqr as _lq
 from quadsim.control import pid as _pi
 from quadsim.control.layout import G_DT, G_GRAV, G_J, G_MASS, G_TMAX, G_TMIN, CtrlKind
 from quadsim.model.params import VehicleParams
+from quadsim.model.state import EULER, I_EULER, I_PITCH, I_V, P_W, V_B, W_B_EULER
 
 #: Tilt step [rad] that uses the full roll/pitch authority at the default attitude bandwidth.
 DESIGN_TILT_STEP = 1.0
@@ -221,13 +222,13 @@ def hover_linearization(mass: float, J_B: np.ndarray, gravity: float) -> tuple[n
     (To be swapped for ``quadsim.analysis.linearize`` once available; the two must agree.)
     """
     A = np.zeros((12, 12))
-    A[0:3, 3:6] = np.eye(3)  # p dot = R_z(0) v_B
-    A[3, 7] = -gravity  # u dot = -g theta
-    A[4, 6] = gravity  # v dot = g phi
-    A[6:9, 9:12] = np.eye(3)  # Phi dot = omega
+    A[P_W, V_B] = np.eye(3)  # p dot = R_z(0) v_B
+    A[I_V, I_PITCH] = -gravity  # u dot = -g theta
+    A[I_V + 1, I_EULER] = gravity  # v dot = g phi
+    A[EULER, W_B_EULER] = np.eye(3)  # Phi dot = omega
     B = np.zeros((12, 4))
-    B[5, 0] = -1.0 / mass  # w dot = -delta T / m
-    B[9:12, 1:4] = np.linalg.inv(J_B)
+    B[I_V + 2, 0] = -1.0 / mass  # w dot = -delta T / m
+    B[W_B_EULER, 1:4] = np.linalg.inv(J_B)  # columns 1:4: the torque of the input (delta T, tau_B)
     return A, B
 
 

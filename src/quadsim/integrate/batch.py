@@ -96,7 +96,7 @@ def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np
     Parameters
     ----------
     stages : int
-        1 (explicit Euler) or 4 (RK4).
+        :func:`~quadsim.integrate.rk.kernel_stages` of the tableau (1 Euler, 4 RK4).
     model : int
         :class:`~quadsim.model.state.AttitudeModel` code.
     X : ndarray, shape (nx, N)

@@ -1,7 +1,8 @@
 """Compiled fixed-step integration of the open-loop plant (explicit Runge-Kutta tableaux).
 
-Every step is the one Runge-Kutta step (:func:`quadsim.integrate.rk.rk_stepper`) with a right-hand side chosen here: the papers'
-plant under the body wrench of the command table sampled at the stage times (:func:`integrate_fixed`),
+Every step is the one Runge-Kutta step (:func:`quadsim.integrate.rk.rk_stepper`) with a
+right-hand side chosen here: the papers' plant under the body wrench of the command table sampled
+at the stage times or held constant (:func:`integrate_fixed`),
 or the plant with the optional effects (:func:`integrate_effects`, which alone compiles
 :func:`~quadsim.model.dynamics.effects_rhs`). After each step :func:`finish_step` renormalizes
 the quaternion (spec section 3), keeps motor states >= 0 and checks the state: a non-finite
@@ -21,7 +22,7 @@ from quadsim.integrate.status import RunStatus
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN, body_rhs, body_wrench, effects_rhs
 from quadsim.model.inputs import rotor_speed_sq
 from quadsim.model.rotation import normalize_quat
-from quadsim.model.state import I_PITCH, Q_WB, QUAT_CODE, n_body
+from quadsim.model.state import I_PITCH, I_Q, QUAT_CODE, n_body
 
 _COMPLETED = int(RunStatus.COMPLETED)
 _DIVERGED = int(RunStatus.DIVERGED)
@@ -59,13 +60,13 @@ def finish_step(model: int, x: np.ndarray) -> int:
     Returns the :class:`~quadsim.integrate.status.RunStatus` code of ``x``.
     """
     if model == QUAT_CODE:
-        normalize_quat(x[Q_WB])
+        normalize_quat(x[I_Q:I_Q + 4])
     for j in range(n_body(model), x.shape[0]):  # motor speeds (docs/physics.md 1), if any
         x[j] = max(x[j], 0.0)
     return state_check(model, x)
 
 
-@njit(error_model="numpy")
+@njit(inline="always", error_model="numpy")
 def wrench_rhs(ctx, stage: int, t: float, x: np.ndarray, out: np.ndarray) -> None:
     """Right-hand side for :func:`~quadsim.integrate.rk.rk_step`: ``ctx = (plant, W)``, wrench row ``W[stage]``."""
     plant, W = ctx
@@ -86,26 +87,31 @@ rk_step_effects = rk_stepper(effects_deriv)
 
 
 @njit(cache=True, error_model="numpy")
+def copy_row(A: np.ndarray, i: int, j: int) -> None:
+    """``A[j] = A[i]`` (an explicit loop: a slice assignment compiles its shape-error message, seconds)."""
+    for k in range(A.shape[1]):
+        A[j, k] = A[i, k]
+
+
+@njit(cache=True, error_model="numpy")
 def sample_wrench(t: float, plant, k_F: np.ndarray, command, omega_sq: np.ndarray, wrench: np.ndarray) -> None:
     """Body wrench (4,) of the command table at ``t`` (spec section 4)."""
     rotor_speed_sq(t, command.times, command.values, command.kind, k_F, omega_sq)
     body_wrench(omega_sq, plant.mixer, wrench)
 
 
-@njit(error_model="numpy")
+@njit(inline="always", error_model="numpy")
 def sampled_step(ctx, stages: int, t: float, h: float, x: np.ndarray, x_out: np.ndarray) -> int:
     """One step of the papers' plant, the command sampled at the stage times t, t + h/2, t + h.
 
-    ``ctx = (plant, k_F, command, constant, omega_sq, W, K, xs)``; with ``constant`` the wrench
-    rows ``W`` (4, 4) were filled once. Returns the RunStatus code of ``x_out``.
+    ``ctx = (plant, k_F, command, omega_sq, W, K, xs)``. Returns the RunStatus code of ``x_out``.
     """
-    plant, k_F, command, constant, omega_sq, W, K, xs = ctx
-    if not constant:
-        sample_wrench(t, plant, k_F, command, omega_sq, W[0])
-        if stages == RK4_STAGES:
-            sample_wrench(t + 0.5 * h, plant, k_F, command, omega_sq, W[1])
-            W[2, :] = W[1]
-            sample_wrench(t + h, plant, k_F, command, omega_sq, W[3])
+    plant, k_F, command, omega_sq, W, K, xs = ctx
+    sample_wrench(t, plant, k_F, command, omega_sq, W[0])
+    if stages == RK4_STAGES:
+        sample_wrench(t + 0.5 * h, plant, k_F, command, omega_sq, W[1])
+        copy_row(W, 1, 2)
+        sample_wrench(t + h, plant, k_F, command, omega_sq, W[3])
     rk_step_wrench(stages, (plant, W), t, h, x, K, xs, x_out)
     return finish_step(plant.model, x_out)
 
@@ -142,10 +148,12 @@ advance_sampled = fixed_step_loop(sampled_step)
 advance_effects = fixed_step_loop(effects_step)
 
 
-@njit(cache=True, error_model="numpy")  # x/0 -> inf -> DIVERGED, no raise
 def integrate_fixed(stages: int, plant, k_F: np.ndarray, command, t_grid: np.ndarray, X: np.ndarray,
                     i_start: int, i_stop: int) -> tuple[int, int]:
     """Advance ``X[i_start]`` along ``t_grid`` up to row ``i_stop``, writing rows into ``X``.
+
+    A one-row (constant) command runs :func:`integrate_wrench` under its body wrench, any other
+    :func:`integrate_sampled`; each run compiles only the one it uses.
 
     Parameters
     ----------
@@ -167,16 +175,40 @@ def integrate_fixed(stages: int, plant, k_F: np.ndarray, command, t_grid: np.nda
     (status, i_last) : tuple of int
         :class:`~quadsim.integrate.status.RunStatus` code and the last valid row.
     """
+    if command.times.shape[0] == 1:
+        wrench = np.empty(4)
+        sample_wrench(0.0, plant, k_F, command, np.empty(command.values.shape[1]), wrench)
+        return integrate_wrench(stages, plant, wrench, t_grid, X, i_start, i_stop)
+    return integrate_sampled(stages, plant, k_F, command, t_grid, X, i_start, i_stop)
+
+
+@njit(cache=True, error_model="numpy")  # x/0 -> inf -> DIVERGED, no raise
+def integrate_sampled(stages: int, plant, k_F: np.ndarray, command, t_grid: np.ndarray, X: np.ndarray,
+                      i_start: int, i_stop: int) -> tuple[int, int]:
+    """:func:`integrate_fixed` with the command table sampled at every stage time."""
     nx = X.shape[1]
-    omega_sq = np.empty(command.values.shape[1])
-    W = np.empty((4, 4))  # body wrench at each stage
-    constant = command.times.shape[0] == 1
-    if constant:
-        sample_wrench(0.0, plant, k_F, command, omega_sq, W[0])
-        for s in range(1, 4):
-            W[s, :] = W[0]
-    ctx = (plant, k_F, command, constant, omega_sq, W, np.empty((4, nx)), np.empty(nx))
+    ctx = (plant, k_F, command, np.empty(command.values.shape[1]), np.empty((4, 4)), np.empty((4, nx)), np.empty(nx))
     return advance_sampled(ctx, stages, t_grid, X, i_start, i_stop)
+
+
+@njit(cache=True, error_model="numpy")  # x/0 -> inf -> DIVERGED, no raise
+def integrate_wrench(stages: int, plant, wrench: np.ndarray, t_grid: np.ndarray, X: np.ndarray, i_start: int,
+                     i_stop: int) -> tuple[int, int]:
+    """:func:`integrate_fixed` under a constant body wrench (4,) [N, N m]."""
+    nx = X.shape[1]
+    W = np.empty((4, 4))  # the wrench at each stage
+    for s in range(4):
+        for k in range(4):
+            W[s, k] = wrench[k]
+    K = np.empty((4, nx))
+    xs = np.empty(nx)
+    for i in range(i_start, i_stop):  # the loop of fixed_step_loop, written out: a context tuple rebuilt
+        t = t_grid[i]                 # per step costs this, the fastest loop, a tenth of its speed
+        rk_step_wrench(stages, (plant, W), t, t_grid[i + 1] - t, X[i], K, xs, X[i + 1])
+        status = finish_step(plant.model, X[i + 1])
+        if status != _COMPLETED:
+            return status, i
+    return _COMPLETED, i_stop
 
 
 @njit(cache=True)

@@ -8,9 +8,12 @@ weights :math:`b`:
     \mathbf x' = \mathbf x + h\textstyle\sum_s b_s\mathbf k_s .
 
 The stage arithmetic of the two fixed-step tableaux (:data:`~quadsim.integrate.tableau.EULER` and
-:data:`~quadsim.integrate.tableau.RK4`) is written out here, selected by the tableau's stage count
-(:func:`kernel_stages`): a generic loop over tableau entries ran 3x slower, and the written-out
-form keeps the floating-point operations of every path in one order (RK4's weights enter as
+:data:`~quadsim.integrate.tableau.RK4`) is written here for them, selected by the tableau's stage
+count (:func:`kernel_stages`): both have only a subdiagonal :math:`a_{s,s-1}` (equal to
+:math:`c_s`), read from the tableau, so one loop over the stages with one call of the right-hand
+side serves both (a generic loop over all tableau entries ran 3x slower; one call site keeps the
+compiled code a quarter of four written-out stages). The weights stay written out, so every path
+does the floating-point operations of the original kernels in the same order (RK4's enter as
 ``(h / 6) (k1 + 2 k2 + 2 k3 + k4)``, not as the rounded ``b_s``).
 
 The right-hand side is a compiled function ``deriv(ctx, stage, t, x, out)`` chosen by the caller
@@ -29,9 +32,13 @@ from numba.extending import overload
 
 from quadsim.integrate.tableau import EULER, RK4, Tableau
 
-#: Stage counts of the tableaux whose stage arithmetic :func:`rk_step` has written out.
+#: Stage counts of the tableaux whose stage arithmetic :func:`rk_stepper` has written out.
 EULER_STAGES = EULER.stages
 RK4_STAGES = RK4.stages
+#: RK4's subdiagonal a_{s,s-1} (s = 2..4), its only nonzero entries, equal to its nodes c_s:
+#: (1/2, 1/2, 1), read from the tableau. Multiplied by h they round exactly as the literals did.
+RK4_SUBDIAGONAL = tuple(float(RK4.a[s, s - 1]) for s in range(1, RK4_STAGES))
+assert np.array_equal(np.diag(RK4.a, -1), RK4.c[1:]) and not np.any(np.tril(RK4.a, -2))
 
 
 def kernel_stages(tableau: Tableau) -> int:
@@ -75,8 +82,9 @@ def _stage_state(out, x, a, k):
 def _rk4_update(out, x, h6, K):
     if out.ndim == 1:
         def impl1(out, x, h6, K):
+            k1, k2, k3, k4 = K[0], K[1], K[2], K[3]
             for j in range(out.shape[0]):
-                out[j] = x[j] + h6 * (K[0, j] + 2.0 * K[1, j] + 2.0 * K[2, j] + K[3, j])
+                out[j] = x[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
         return impl1
 
     def impl2(out, x, h6, K):
@@ -95,7 +103,7 @@ def rk_stepper(deriv):
     would be a dynamic global, which Numba cannot cache).
     """
 
-    @njit(error_model="numpy")  # x/0 -> inf -> DIVERGED, no raise
+    @njit(inline="always", error_model="numpy")  # x/0 -> inf -> DIVERGED, no raise
     def rk_step(stages: int, ctx, t: float, h: float, x: np.ndarray, K: np.ndarray, xs: np.ndarray,
                 x_out: np.ndarray) -> None:
         """One explicit Euler (``stages`` 1) or classical RK4 (``stages`` 4) step of length ``h`` [s].
@@ -106,17 +114,17 @@ def rk_stepper(deriv):
         stage states; ``x_out`` like ``x`` (may be ``x``), the state at ``t + h`` before any
         renormalization (the caller's).
         """
-        deriv(ctx, 0, t, x, K[0])  # c_1 = 0
+        for s in range(stages):  # one call site: the right-hand side compiles (and inlines) once
+            if s == 0:  # c_1 = 0: the state itself
+                x_s, t_s = x, t
+            else:  # RK4 stages 2-4: x + (a_{s,s-1} h) k_{s-1} at t + c_s h, c_s = a_{s,s-1}
+                a = RK4_SUBDIAGONAL[s - 1]
+                stage_state(xs, x, a * h, K[s - 1])
+                x_s, t_s = xs, t + a * h
+            deriv(ctx, s, t_s, x_s, K[s])
         if stages == EULER_STAGES:  # b = (1,)
             stage_state(x_out, x, h, K[0])
-        else:  # RK4: c = (0, 1/2, 1/2, 1); a = 1/2, 1/2, 1 on the subdiagonal; b = (1, 2, 2, 1)/6
-            t_mid = t + 0.5 * h
-            stage_state(xs, x, 0.5 * h, K[0])
-            deriv(ctx, 1, t_mid, xs, K[1])
-            stage_state(xs, x, 0.5 * h, K[1])
-            deriv(ctx, 2, t_mid, xs, K[2])
-            stage_state(xs, x, h, K[2])
-            deriv(ctx, 3, t + h, xs, K[3])
+        else:  # RK4: b = (1, 2, 2, 1)/6, written out (h/6 exactly, not the rounded b_s)
             rk4_update(x_out, x, h / 6.0, K)
 
     return rk_step

@@ -23,8 +23,8 @@ import numpy as np
 from numba import njit
 
 from quadsim.model.effects import (EP_GE, EP_GROUND, EP_GROUND_Z, EP_JR, EP_MASS, EP_MOTOR, EP_QDRAG, EP_RDRAG,
-                                   EP_RR, EP_UREL, fault_factor, ground_effect_factor, ground_force_W, mass_at,
-                                   motor_rate, wind_at)
+                                   EP_RR, EP_UREL, MASS_CHANGING, MASS_CONSTANT, MASS_PAPER000, fault_factor,
+                                   ground_effect_factor, ground_force_W, mass_at, motor_rate, wind_at)
 from quadsim.model.inputs import rotor_speed_and_rate
 from quadsim.model.params import PV_DAMP, PV_DRAG, PV_G, PV_J, PV_JINV, PV_MASS, PV_SIZE
 from quadsim.model.rotation import rot9_from_euler, rot9_from_quat
@@ -338,7 +338,7 @@ def mass_now(t: float, P: np.ndarray, fx, pv: np.ndarray):
     mass_model = int(fx.EP[EP_MASS])
     P2 = P
     m_dot = jd0 = jd1 = jd2 = 0.0
-    if mass_model > 0:
+    if mass_model != MASS_CONSTANT:
         dm, dj0, dj1, dj2, m_dot, jd0, jd1, jd2 = mass_at(t, fx.EP, fx.DROPS)
         _set_mass(P, dm, dj0, dj1, dj2, pv)
         P2 = pv.reshape((pv.shape[0], 1))
@@ -346,8 +346,7 @@ def mass_now(t: float, P: np.ndarray, fx, pv: np.ndarray):
 
 
 @njit(cache=True)
-def aero_forces(fe0: float, fe1: float, fe2: float, t: float, R: tuple, u: float, v: float, w: float,
-                P: np.ndarray, fx, w_sum: float) -> tuple:
+def aero_forces(fe: tuple, t: float, R: tuple, v_B: tuple, P: np.ndarray, fx, w_sum: float) -> tuple:
     r"""Add the air forces to the body force :math:`\mathbf f_e` (docs/physics.md 3-4); returns it.
 
     Air-relative velocity :math:`\mathbf v_a=\mathbf v_B-R^T\mathbf w_W(t)`
@@ -357,6 +356,8 @@ def aero_forces(fe0: float, fe1: float, fe2: float, t: float, R: tuple, u: float
     (Foerster 2015).
     """
     EP = fx.EP
+    fe0, fe1, fe2 = fe
+    u, v, w = v_B
     ww0, ww1, ww2 = wind_at(t, EP, fx.WIND_EV, fx.TURB)
     wb0 = R[0] * ww0 + R[3] * ww1 + R[6] * ww2
     wb1 = R[1] * ww0 + R[4] * ww1 + R[7] * ww2
@@ -380,9 +381,10 @@ def aero_forces(fe0: float, fe1: float, fe2: float, t: float, R: tuple, u: float
 
 
 @njit(cache=True)
-def ground_contact(fe0: float, fe1: float, fe2: float, z: float, R: tuple, u: float, v: float, w: float,
-                   EP: np.ndarray) -> tuple:
+def ground_contact(fe: tuple, z: float, R: tuple, v_B: tuple, EP: np.ndarray) -> tuple:
     r"""Add the ground plane's contact force :math:`R^T\mathbf F_{g,W}` to :math:`\mathbf f_e` (docs/physics.md 5)."""
+    fe0, fe1, fe2 = fe
+    u, v, w = v_B
     vW0 = R[0] * u + R[1] * v + R[2] * w
     vW1 = R[3] * u + R[4] * v + R[5] * w
     vW2 = R[6] * u + R[7] * v + R[8] * w
@@ -398,17 +400,17 @@ def mass_flow_terms(fe: tuple, te: tuple, mass_model: int, m_dot: float, jd: tup
                     EP: np.ndarray) -> tuple:
     r"""Add the mass-flow terms of spec 5.2 to :math:`(\mathbf f_e,\boldsymbol\tau_e)`; returns both.
 
-    Default model (code 1): ejection with relative velocity :math:`\mathbf u_{rel}`,
-    :math:`\mathbf f_e \mathrel{+}= \dot m\,\mathbf u_{rel}`. ``paper000`` (code 2, P000 eqs. 7-8):
+    Default model (MASS_CHANGING): ejection with relative velocity :math:`\mathbf u_{rel}`,
+    :math:`\mathbf f_e \mathrel{+}= \dot m\,\mathbf u_{rel}`. ``paper000`` (MASS_PAPER000, P000 eqs. 7-8):
     :math:`\mathbf f_e \mathrel{-}= \dot m\,\mathbf v_B`, :math:`\boldsymbol\tau_e \mathrel{-}= \dot J\boldsymbol\omega`.
     """
     fe0, fe1, fe2 = fe
     te0, te1, te2 = te
-    if mass_model == 1:  # ejection with relative velocity u_rel: + m_dot u_rel (spec 5.2)
+    if mass_model == MASS_CHANGING:  # ejection with relative velocity u_rel: + m_dot u_rel (spec 5.2)
         fe0 += m_dot * EP[EP_UREL.start]
         fe1 += m_dot * EP[EP_UREL.start + 1]
         fe2 += m_dot * EP[EP_UREL.start + 2]
-    elif mass_model == 2:  # paper000: v dot += -(m_dot/m) v, w dot += -J^-1 J_dot w (P000 eqs. 7-8)
+    elif mass_model == MASS_PAPER000:  # paper000: v dot += -(m_dot/m) v, w dot += -J^-1 J_dot w (P000 eqs. 7-8)
         fe0 -= m_dot * v_B[0]
         fe1 -= m_dot * v_B[1]
         fe2 -= m_dot * v_B[2]
@@ -473,9 +475,9 @@ def effects_rhs(t: float, x: np.ndarray, command, plant, work, xdot: np.ndarray)
     F0, F1, F2, M0, M1, M2 = rotor_wrench(t, z, R, plant.rotors, plant.fx, S)  # 2.
     T = -F2
     P2, mass_model, m_dot, jd0, jd1, jd2 = mass_now(t, P, plant.fx, work.pv)  # 3.
-    fe0, fe1, fe2 = aero_forces(F0, F1, 0.0, t, R, u, v, w, P, plant.fx, w_sum)  # 4.
+    fe0, fe1, fe2 = aero_forces((F0, F1, 0.0), t, R, (u, v, w), P, plant.fx, w_sum)  # 4.
     if EP[EP_GROUND] > 0.0:
-        fe0, fe1, fe2 = ground_contact(fe0, fe1, fe2, z, R, u, v, w, EP)
+        fe0, fe1, fe2 = ground_contact((fe0, fe1, fe2), z, R, (u, v, w), EP)
     # ---- ROTOR AERODYNAMICS (blade flapping, induced drag): quadsim.model.rotor_aero adds its body
     # force to (fe0, fe1, fe2) and its moment to (te0, te1, te2) right here (after the air and
     # contact forces, before the gyroscopic torques), reading its own EP_* entries appended to the

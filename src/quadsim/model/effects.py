@@ -13,7 +13,8 @@ spec's :math:`\mathbf f_e`, :math:`\boldsymbol\tau_e`); this module holds the sm
 * rotor faults (loss of a fraction of thrust and torque from a time on).
 
 Packed form for the compiled kernels (layout named once, ``EP_*``): a parameter vector ``EP``
-plus small tables (``WIND_EV``, ``TURB``, ``DROPS``, ``FAULTS``) bundled in :class:`Effects`.
+plus small tables (``WIND_EV``, ``TURB``, ``DROPS``, ``FAULTS``) bundled in :class:`Effects`; the
+kernels read them as the named tuple :class:`EffectsArrays` (:meth:`Effects.arrays`).
 """
 
 from __future__ import annotations
@@ -59,6 +60,7 @@ EP_SIZE = 35
 GE_MIN_HEIGHT_RADII = 0.5
 
 WIND_STEP, WIND_GUST = 0, 1  # WIND_EV row kinds
+MASS_CONSTANT, MASS_CHANGING, MASS_PAPER000 = 0, 1, 2  # EP[EP_MASS] codes
 
 
 @njit(cache=True)

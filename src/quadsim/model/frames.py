@@ -19,6 +19,7 @@ import math
 from enum import Enum
 
 import numpy as np
+from numba import njit, vectorize
 
 from quadsim.model.rotation import quat_multiply
 
@@ -45,9 +46,23 @@ def body_vectors(v_B: np.ndarray, frame: Frame) -> np.ndarray:
     return v_B if frame is Frame.NED else v_B @ T_B.T
 
 
-def wrap_angle(a: np.ndarray | float) -> np.ndarray | float:
-    """Wrap angles [rad] into (-pi, pi]."""
-    return np.pi - np.mod(np.pi - np.asarray(a), 2.0 * np.pi)
+def _wrap(a: float) -> float:
+    """The one angle wrap: ``a`` [rad] into (-pi, pi] (floor modulo, as Python's and NumPy's ``%``)."""
+    return math.pi - ((math.pi - a) % (2.0 * math.pi))
+
+
+#: :func:`_wrap` for compiled code (scalars).
+wrap_pi = njit(cache=True)(_wrap)
+#: :func:`_wrap` elementwise over arrays or scalars (a NumPy ufunc).
+wrap_angle = vectorize(["float64(float64)"], cache=True)(_wrap)
+
+
+def yaw_angle(yaw: np.ndarray | float, frame: Frame) -> np.ndarray | float:
+    """Map ZYX yaw angles [rad] between NED and ``frame``: ENU yaw is :math:`\\pi/2-\\psi`, wrapped (spec 1.6).
+
+    An involution, like every map here.
+    """
+    return yaw if frame is Frame.NED else wrap_angle(0.5 * np.pi - yaw)
 
 
 def euler_angles(e: np.ndarray, frame: Frame) -> np.ndarray:
@@ -56,7 +71,7 @@ def euler_angles(e: np.ndarray, frame: Frame) -> np.ndarray:
         return e
     out = np.array(e, dtype=np.float64, copy=True)
     out[..., 1] = -out[..., 1]
-    out[..., 2] = wrap_angle(0.5 * np.pi - out[..., 2])
+    out[..., 2] = yaw_angle(out[..., 2], frame)
     return out
 
 

@@ -24,6 +24,9 @@ class InputKind(IntEnum):
     ROTOR_THRUST = 1  # N
 
 
+_SPEED = int(InputKind.ROTOR_SPEED)
+
+
 @dataclass(frozen=True, kw_only=True)
 class RotorCommand:
     """A piecewise-linear rotor command table."""
@@ -90,7 +93,7 @@ def rotor_speed_sq(
     i0, i1, a = table_segment(t, times)
     for i in range(n):
         c = values[i0, i] + a * (values[i1, i] - values[i0, i])
-        if kind == 0:
+        if kind == _SPEED:
             out[i] = c * c
         else:
             out[i] = c / k_F[i]
@@ -111,7 +114,7 @@ def rotor_speed_and_rate(t: float, times: np.ndarray, values: np.ndarray, kind: 
     for i in range(values.shape[1]):
         c = values[i0, i] + a * (values[i1, i] - values[i0, i])
         slope = (values[i1, i] - values[i0, i]) / dt if i1 != i0 else 0.0
-        if kind == 0:
+        if kind == _SPEED:
             w_out[i] = c
             rate_out[i] = slope
         else:

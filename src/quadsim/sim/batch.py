@@ -13,6 +13,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from quadsim.integrate.batch import integrate_batch
+from quadsim.integrate.rk import kernel_stages
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.io.build import build_command, build_params, initial_state, time_grid
 from quadsim.io.errors import ScenarioError
@@ -79,7 +80,7 @@ def integrate_batch_arrays(model: AttitudeModel, integrator: str, X0: np.ndarray
     LOG = np.empty((n_log, X.shape[0], n if log_every > 0 else 1))
     status = np.empty(n, dtype=np.int64)
     stop = np.empty(n, dtype=np.int64)
-    integrate_batch(FIXED_STEP[integrator].stages, int(model), X, np.ascontiguousarray(W, dtype=np.float64),
+    integrate_batch(kernel_stages(FIXED_STEP[integrator]), int(model), X, np.ascontiguousarray(W, dtype=np.float64),
                     np.ascontiguousarray(P, dtype=np.float64), np.ascontiguousarray(t_grid, dtype=np.float64), int(log_every), LOG,
                     status, stop)
     return X, status, stop, (LOG if log_every > 0 else None)

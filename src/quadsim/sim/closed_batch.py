@@ -19,7 +19,7 @@ import numpy as np
 from numba import njit, prange
 
 from quadsim.control.allocation import AllocationInputs
-from quadsim.control.base import ControllerInputs
+from quadsim.control.base import controller_arrays, controller_row
 from quadsim.integrate.rk import kernel_stages
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.io.errors import ScenarioError
@@ -30,7 +30,7 @@ from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, QUAT_CODE
 from quadsim.sim.closedloop import ClosedLoopLog, MocapFeed, Timing, fly_closed_kernel
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.result import column_names
-from quadsim.traj.reference import ReferenceInputs
+from quadsim.traj.reference import reference_arrays, reference_row
 
 #: Per-vehicle figures of :func:`fly_closed_batch`, in column order of ``FIG``.
 BATCH_METRICS = ("rms_position_error", "max_position_error", "max_tilt_deg")
@@ -68,8 +68,7 @@ def fly_closed_batch(plants, X0, timing, ctrls, refs, allocs, out) -> None:
         for k in range(nx):
             X[0, k] = X0[i, k]
         plant = Plant(plants.model, PV[i].reshape((PV.shape[1], 1)), plants.mixer[i])
-        ctrl = ControllerInputs(ctrls.kind, ctrls.gains[i], ctrls.state[i].copy())
-        code, l = fly_closed_kernel(plant, timing, ctrl, ReferenceInputs(refs.kind, refs.params[i]),
+        code, l = fly_closed_kernel(plant, timing, controller_row(ctrls, i), reference_row(refs, i),
                                     AllocationInputs(allocs.scheme, allocs.P[i], allocs.w2_min[i], allocs.w2_max[i]),
                                     MocapFeed(np.zeros((0, 6)), 1), log)
         status[i] = code
@@ -140,7 +139,8 @@ def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: st
                        np.empty(n, dtype=np.int64), np.empty((n, len(BATCH_METRICS))))
     fly_closed_batch(Plant(model, arrays["PV"], arrays["MIX"]), arrays["X0"],
                      Timing(kernel_stages(FIXED_STEP[integrator]), t_grid, n_sub),
-                     ControllerInputs(ctrl_kind, arrays["GAINS"], arrays["CS0"]), ReferenceInputs(ref_kind, arrays["REFP"]),
+                     controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"]),
+                     reference_arrays(ref_kind, arrays["REFP"]),
                      AllocationInputs(alloc, arrays["PALLOC"], arrays["W2MIN"], arrays["W2MAX"]), out)
     return out
 

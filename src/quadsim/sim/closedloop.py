@@ -25,9 +25,9 @@ import numpy as np
 from numba import njit
 
 from quadsim.control.allocation import AllocationInputs, AllocScheme, allocate_scheme, allocation_inputs
-from quadsim.control.base import BuiltinController, FlatRef, controller_inputs, controller_step
+from quadsim.control.base import BuiltinController, FlatRef, builtin_step, controller_inputs
 from quadsim.control.layout import CS_SAT
-from quadsim.integrate.fixed import effects_step, finish_step, rk_step_wrench
+from quadsim.integrate.fixed import copy_row, effects_step, finish_step, rk_step_wrench
 from quadsim.integrate.rk import kernel_stages
 from quadsim.integrate.status import RunStatus
 from quadsim.integrate.tableau import FIXED_STEP
@@ -39,7 +39,7 @@ from quadsim.model.rotation import perturb_quat, quat_from_euler
 from quadsim.model.state import EULER, I_P, I_Q, I_W_EULER, I_W_QUAT, NX_QUAT, Q_WB, QUAT_CODE, n_body
 from quadsim.sim.setup import ClosedLoopSetup
 from quadsim.traj.flat import NREF, REF_POS, REF_YAW, reference_eval
-from quadsim.traj.reference import reference_inputs
+from quadsim.traj.reference import reference_at, reference_inputs
 
 _COMPLETED = int(RunStatus.COMPLETED)
 _SPEED_ROWS = int(InputKind.ROTOR_SPEED)
@@ -95,7 +95,7 @@ def held_step(ctx, stages: int, t: float, h: float, x: np.ndarray, w2: np.ndarra
     plant, W, K, xs = ctx
     body_wrench(w2, plant.mixer, W[0])
     for s in range(1, 4):
-        W[s, :] = W[0]
+        copy_row(W, 0, s)
     rk_step_wrench(stages, (plant, W), t, h, x, K, xs, x_out)
     return finish_step(plant.model, x_out)
 
@@ -145,8 +145,9 @@ def closed_loop(plant_step):
     """The compiled closed loop flying the plant step ``plant_step(ctx, stages, t, h, x, w2, x_out) -> status``.
 
     ``fly(ctx, model, timing, ctrl, ref, alloc, mocap, log)`` flies one vehicle along ``timing.t_grid``:
-    ``ctx`` what ``plant_step`` reads, ``model`` the AttitudeModel code, ``ctrl`` (:class:`~quadsim.control.base.ControllerInputs`; its state is updated in place),
-    ``ref`` (:class:`~quadsim.traj.reference.ReferenceInputs`), ``alloc``
+    ``ctx`` what ``plant_step`` reads, ``model`` the AttitudeModel code, ``ctrl``
+    (:class:`~quadsim.control.base.ControllerInputs`; its state is updated in place), ``ref``
+    (:class:`~quadsim.traj.reference.ReferenceInputs`), ``alloc``
     (:class:`~quadsim.control.allocation.AllocationInputs`, the nominal mixer's inverse), ``mocap``
     (:class:`MocapFeed`), ``log`` (:class:`ClosedLoopLog`; with ``WCMD`` rows the state carries the
     motor speeds after the rigid-body states, ``OMEGA`` logs them and ``WCMD`` the commands).
@@ -177,7 +178,7 @@ def closed_loop(plant_step):
         n_mocap = mocap.noise.shape[0]
         for i in range(n + 1):
             t = t_grid[i]
-            reference_eval(ref.kind, ref.params, t, r)
+            reference_at(ref, t, r)
             for k in range(3):
                 REF[i, k] = r[REF_POS.start + k]
             REF[i, 3] = r[REF_YAW]
@@ -186,7 +187,7 @@ def closed_loop(plant_step):
                 if n_mocap > 0:
                     apply_mocap(xm, mocap.noise[min(i // mocap.every, n_mocap - 1)], qtmp)
                 cs[CS_SAT] = float(sat)
-                controller_step(ctrl.kind, t, xm, r, ctrl.gains, cs, wrench_c)
+                builtin_step(ctrl, t, xm, r, wrench_c)
                 sat = allocate_scheme(alloc, wrench_c, w2)
             for k in range(n_rot):
                 OMEGA[i, k] = math.sqrt(w2[k])

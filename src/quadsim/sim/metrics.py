@@ -28,6 +28,7 @@ import math
 import numpy as np
 
 from quadsim.control.allocation import SAT_TOL
+from quadsim.model.frames import wrap_angle as _wrap
 
 #: Settling band, fraction of the step size.
 SETTLING_BAND = 0.02
@@ -58,10 +59,6 @@ def step_response(t: np.ndarray, y: np.ndarray, y0: float, y1: float) -> dict[st
     n_tail = max(1, int(round(STEADY_FRACTION * len(t))))
     sse = float(np.mean(np.abs(y[-n_tail:] - y1)))
     return {"rise_time": rise, "settling_time": settle, "overshoot": overshoot, "steady_state_error": sse}
-
-
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return np.pi - np.mod(np.pi - a, 2.0 * np.pi)
 
 
 def step_metrics(result) -> dict[str, float]:

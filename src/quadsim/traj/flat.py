@@ -56,6 +56,9 @@ class RefKind(IntEnum):
     HARMONIC = 2  # p = c + A sin(n theta(t) + phi) per axis: circle, figure-8
 
 
+_STEPS = int(RefKind.STEPS)
+_POLY = int(RefKind.POLY)
+
 # HARMONIC parameter layout (see quadsim.traj.periodic)
 H_RATE = 0  # base angular rate w [rad/s] of the phase theta after the ramp
 H_RAMP = 1  # ramp time [s] of d theta/dt from 0 to w (smooth step, C3)
@@ -209,9 +212,36 @@ def reference_eval(kind: int, rp: np.ndarray, t: float, out: np.ndarray) -> None
         Output, layout ``REF_*`` (NED, SI).
     """
     _clear(out)
-    if kind == 0:
+    if kind == _STEPS:
         _eval_steps(rp, t, out)
-    elif kind == 1:
+    elif kind == _POLY:
         _eval_poly(rp, t, out)
     else:
         _eval_harmonic(rp, t, out)
+
+
+def kind_evaluator(kind: RefKind):
+    """The compiled evaluator ``evaluate(params, t, out)`` of one reference kind: :func:`reference_eval`
+    with the kind fixed (``out`` cleared first, the same operations)."""
+    return _EVALUATORS[RefKind(kind)]
+
+
+@njit(cache=True, error_model="numpy")
+def _steps_at(rp: np.ndarray, t: float, out: np.ndarray) -> None:
+    _clear(out)
+    _eval_steps(rp, t, out)
+
+
+@njit(cache=True, error_model="numpy")
+def _poly_at(rp: np.ndarray, t: float, out: np.ndarray) -> None:
+    _clear(out)
+    _eval_poly(rp, t, out)
+
+
+@njit(cache=True, error_model="numpy")
+def _harmonic_at(rp: np.ndarray, t: float, out: np.ndarray) -> None:
+    _clear(out)
+    _eval_harmonic(rp, t, out)
+
+
+_EVALUATORS = {RefKind.STEPS: _steps_at, RefKind.POLY: _poly_at, RefKind.HARMONIC: _harmonic_at}

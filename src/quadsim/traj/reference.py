@@ -6,8 +6,9 @@ from dataclasses import dataclass, field
 from typing import NamedTuple
 
 import numpy as np
+from numba.extending import overload
 
-from quadsim.traj.flat import NREF, REF_POS, REF_YAW, RefKind, reference_eval
+from quadsim.traj.flat import NREF, REF_POS, REF_YAW, RefKind, kind_evaluator, reference_eval
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -59,12 +60,81 @@ class Reference:
 
 
 class ReferenceInputs(NamedTuple):
-    """A reference as the compiled closed loop reads it (``reference_eval(kind, params, t, out)``)."""
+    """A reference as the compiled closed loop reads it (stacked over vehicles in a batch).
+
+    The kind is in the type as well (:class:`StepsInputs`, :class:`PolyInputs`,
+    :class:`HarmonicInputs`, made by :func:`reference_arrays`), so a compiled loop compiles only its
+    evaluator (:func:`reference_at`); this generic form dispatches on ``kind`` at run time.
+    """
 
     kind: int  # RefKind code
-    params: np.ndarray  # packed parameters (stacked over vehicles in a batch)
+    params: np.ndarray  # packed parameters
 
 
-def reference_inputs(reference: Reference) -> ReferenceInputs:
-    """The :class:`ReferenceInputs` of ``reference``."""
-    return ReferenceInputs(int(reference.kind), reference.params)
+class StepsInputs(NamedTuple):
+    """:class:`ReferenceInputs` of a STEPS reference."""
+
+    kind: int
+    params: np.ndarray
+
+
+class PolyInputs(NamedTuple):
+    """:class:`ReferenceInputs` of a POLY reference."""
+
+    kind: int
+    params: np.ndarray
+
+
+class HarmonicInputs(NamedTuple):
+    """:class:`ReferenceInputs` of a HARMONIC reference."""
+
+    kind: int
+    params: np.ndarray
+
+
+_INPUTS = {RefKind.STEPS: StepsInputs, RefKind.POLY: PolyInputs, RefKind.HARMONIC: HarmonicInputs}
+_KIND = {cls: kind for kind, cls in _INPUTS.items()}
+
+
+def reference_arrays(kind: int, params: np.ndarray):
+    """The kind's :class:`ReferenceInputs` class holding ``params`` (one vehicle or stacked)."""
+    return _INPUTS[RefKind(kind)](int(kind), params)
+
+
+def reference_inputs(reference: Reference):
+    """The kernel input of ``reference`` (:func:`reference_arrays`)."""
+    return reference_arrays(int(reference.kind), reference.params)
+
+
+def reference_at(ref, t: float, out: np.ndarray) -> None:
+    """:func:`~quadsim.traj.flat.reference_eval` of ``ref`` at ``t`` into ``out``; compiled, the
+    evaluator is chosen by the type of ``ref`` (no other kind is compiled)."""
+    reference_eval(ref.kind, ref.params, t, out)
+
+
+@overload(reference_at)
+def _reference_at(ref, t, out):
+    kind = _KIND.get(getattr(ref, "instance_class", None))
+    if kind is None:
+        def generic(ref, t, out):
+            reference_eval(ref.kind, ref.params, t, out)
+        return generic
+    evaluate = kind_evaluator(kind)
+
+    def impl(ref, t, out):
+        evaluate(ref.params, t, out)
+    return impl
+
+
+def reference_row(refs, i: int):
+    """Vehicle ``i`` of stacked reference inputs."""
+    return type(refs)(refs.kind, refs.params[i])
+
+
+@overload(reference_row)
+def _reference_row(refs, i):
+    cls = refs.instance_class
+
+    def impl(refs, i):
+        return cls(refs.kind, refs.params[i])
+    return impl
