@@ -14,7 +14,7 @@ from typing import NamedTuple
 import numpy as np
 
 from quadsim.model.effects import Effects, EffectsArrays
-from quadsim.model.inputs import InputKind, RotorCommand
+from quadsim.model.inputs import RotorCommand
 from quadsim.model.params import VehicleParams
 from quadsim.model.state import AttitudeModel
 
@@ -59,11 +59,6 @@ def rotor_inputs(params: VehicleParams) -> Rotors:
 def command_inputs(command: RotorCommand) -> Command:
     """The :class:`Command` of ``command``."""
     return Command(command.times, command.values, int(command.kind))
-
-
-def held_command(n_rotors: int) -> Command:
-    """A one-row speed table that a closed loop rewrites with its held rotor speeds (zero-order hold)."""
-    return Command(np.zeros(1), np.zeros((1, n_rotors)), int(InputKind.ROTOR_SPEED))
 
 
 class EffectsPlant(NamedTuple):

@@ -78,8 +78,3 @@ def n_body(model: int) -> int:
     """Rigid-body states of the form with code ``model`` (13 or 12): where motor states begin."""
     return NX_QUAT if model == QUAT_CODE else NX_EULER
 
-
-@njit(cache=True, inline="always")
-def i_w_b(model: int) -> int:
-    """Index of p (first component of w_B) in the form with code ``model``."""
-    return I_W_QUAT if model == QUAT_CODE else I_W_EULER
