@@ -19,7 +19,7 @@ from numba import njit
 
 from quadsim.integrate.rk import RK4_STAGES, rk_stepper
 from quadsim.integrate.status import RunStatus
-from quadsim.model.dynamics import EULER_COS_PITCH_MIN, body_rhs, body_wrench, effects_rhs
+from quadsim.model.dynamics import EULER_COS_PITCH_MIN, body_wrench, effects_rhs, plant_rhs_wrench
 from quadsim.model.inputs import rotor_speed_sq
 from quadsim.model.rotation import normalize_quat
 from quadsim.model.state import I_PITCH, I_Q, QUAT_CODE, n_body
@@ -39,7 +39,7 @@ def plant_rhs(t: float, x: np.ndarray, plant, k_F: np.ndarray, command, omega_sq
     """
     rotor_speed_sq(t, command.times, command.values, command.kind, k_F, omega_sq)
     body_wrench(omega_sq, plant.mixer, wrench)
-    body_rhs(plant.model, x, wrench, plant.P, xdot)
+    plant_rhs_wrench(plant, x, wrench, xdot)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
@@ -70,7 +70,7 @@ def finish_step(model: int, x: np.ndarray) -> int:
 def wrench_rhs(ctx, stage: int, t: float, x: np.ndarray, out: np.ndarray) -> None:
     """Right-hand side for :func:`~quadsim.integrate.rk.rk_step`: ``ctx = (plant, W)``, wrench row ``W[stage]``."""
     plant, W = ctx
-    body_rhs(plant.model, x, W[stage], plant.P, out)
+    plant_rhs_wrench(plant, x, W[stage], out)
 
 
 @njit

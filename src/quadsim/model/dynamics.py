@@ -21,11 +21,13 @@ from typing import NamedTuple
 
 import numpy as np
 from numba import njit
+from numba.extending import overload
 
 from quadsim.model.effects import (EP_GE, EP_GROUND, EP_GROUND_Z, EP_JR, EP_MASS, EP_MOTOR, EP_QDRAG, EP_RDRAG,
                                    EP_RR, EP_UREL, MASS_CHANGING, MASS_CONSTANT, MASS_PAPER000, fault_factor,
                                    ground_effect_factor, ground_force_W, mass_at, motor_rate, wind_at)
 from quadsim.model.inputs import rotor_speed_and_rate
+from quadsim.model.plant import EulerPlant, QuatPlant
 from quadsim.model.params import PV_DAMP, PV_DRAG, PV_G, PV_J, PV_JINV, PV_MASS, PV_SIZE
 from quadsim.model.rotation import rot9_from_euler, rot9_from_quat
 from quadsim.model.state import (EULER_CODE, I_EULER, I_Q, I_V, I_W_EULER, I_W_QUAT, I_Z, NX_EULER,
@@ -174,6 +176,24 @@ def euler_rhs(u, v, w, phi, theta, psi, p, q, r, T, tx, ty, tz, P, i) -> tuple:
 
 
 @njit(cache=True, inline="always", error_model="numpy")  # inlined: called at every stage of the fixed-step loops
+def rigid_body_quat(x: np.ndarray, T: float, tx: float, ty: float, tz: float, P: np.ndarray, xdot: np.ndarray) -> None:
+    """Array form of :func:`quaternion_rhs` into ``xdot`` (see :func:`rigid_body`)."""
+    d = quaternion_rhs(x[I_V], x[I_V + 1], x[I_V + 2], x[I_Q], x[I_Q + 1], x[I_Q + 2], x[I_Q + 3],
+                       x[I_W_QUAT], x[I_W_QUAT + 1], x[I_W_QUAT + 2], T, tx, ty, tz, P, 0)
+    for k in range(NX_QUAT):
+        xdot[k] = d[k]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def rigid_body_euler(x: np.ndarray, T: float, tx: float, ty: float, tz: float, P: np.ndarray, xdot: np.ndarray) -> None:
+    """Array form of :func:`euler_rhs` into ``xdot`` (see :func:`rigid_body`)."""
+    e = euler_rhs(x[I_V], x[I_V + 1], x[I_V + 2], x[I_EULER], x[I_EULER + 1], x[I_EULER + 2],
+                  x[I_W_EULER], x[I_W_EULER + 1], x[I_W_EULER + 2], T, tx, ty, tz, P, 0)
+    for k in range(NX_EULER):
+        xdot[k] = e[k]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
 def rigid_body(model: int, x: np.ndarray, T: float, tx: float, ty: float, tz: float, P: np.ndarray,
                xdot: np.ndarray) -> None:
     """Array form of :func:`quaternion_rhs` / :func:`euler_rhs` (by ``model``) into ``xdot``.
@@ -183,21 +203,40 @@ def rigid_body(model: int, x: np.ndarray, T: float, tx: float, ty: float, tz: fl
     (made once per run: a reshape per call cost the fixed-step loop two thirds of its speed).
     """
     if model == QUAT_CODE:
-        d = quaternion_rhs(x[I_V], x[I_V + 1], x[I_V + 2], x[I_Q], x[I_Q + 1], x[I_Q + 2], x[I_Q + 3],
-                           x[I_W_QUAT], x[I_W_QUAT + 1], x[I_W_QUAT + 2], T, tx, ty, tz, P, 0)
-        for k in range(NX_QUAT):
-            xdot[k] = d[k]
+        rigid_body_quat(x, T, tx, ty, tz, P, xdot)
     else:
-        e = euler_rhs(x[I_V], x[I_V + 1], x[I_V + 2], x[I_EULER], x[I_EULER + 1], x[I_EULER + 2],
-                      x[I_W_EULER], x[I_W_EULER + 1], x[I_W_EULER + 2], T, tx, ty, tz, P, 0)
-        for k in range(NX_EULER):
-            xdot[k] = e[k]
+        rigid_body_euler(x, T, tx, ty, tz, P, xdot)
 
 
 @njit(cache=True, inline="always", error_model="numpy")
 def body_rhs(model: int, x: np.ndarray, wrench: np.ndarray, P: np.ndarray, xdot: np.ndarray) -> None:
     """:func:`rigid_body` for a wrench array ``(T, tau_x, tau_y, tau_z)`` (4,)."""
     rigid_body(model, x, wrench[0], wrench[1], wrench[2], wrench[3], P, xdot)
+
+
+def plant_rhs_wrench(plant, x: np.ndarray, wrench: np.ndarray, xdot: np.ndarray) -> None:
+    """:func:`body_rhs` of a :class:`~quadsim.model.plant.Plant` under ``wrench`` (4,).
+
+    Compiled, a :class:`~quadsim.model.plant.QuatPlant` or :class:`~quadsim.model.plant.EulerPlant`
+    selects its attitude form by type, so only that form is compiled.
+    """
+    body_rhs(plant.model, x, wrench, plant.P, xdot)
+
+
+_FORM_RHS = {QuatPlant: rigid_body_quat, EulerPlant: rigid_body_euler}
+
+
+@overload(plant_rhs_wrench, inline="always", jit_options={"error_model": "numpy"})
+def _plant_rhs_wrench(plant, x, wrench, xdot):
+    form = _FORM_RHS.get(getattr(plant, "instance_class", None))
+    if form is None:
+        def generic(plant, x, wrench, xdot):
+            body_rhs(plant.model, x, wrench, plant.P, xdot)
+        return generic
+
+    def impl(plant, x, wrench, xdot):
+        form(x, wrench[0], wrench[1], wrench[2], wrench[3], plant.P, xdot)
+    return impl
 
 
 @njit(cache=True)

@@ -12,6 +12,7 @@ from __future__ import annotations
 from typing import NamedTuple
 
 import numpy as np
+from numba.extending import overload
 
 from quadsim.model.effects import Effects, EffectsArrays
 from quadsim.model.inputs import RotorCommand
@@ -44,10 +45,48 @@ class Command(NamedTuple):
     kind: int  # InputKind code
 
 
-def plant_inputs(params: VehicleParams, model: AttitudeModel) -> Plant:
-    """The :class:`Plant` of ``params`` flown in the attitude form ``model``."""
-    return Plant(int(model), params.pvec.reshape((params.pvec.shape[0], 1)),
-                 np.ascontiguousarray(params.rotors.mixer))
+class QuatPlant(NamedTuple):
+    """:class:`Plant` in the quaternion form (the form is in the type: compiled code builds only it)."""
+
+    model: int
+    P: np.ndarray
+    mixer: np.ndarray
+
+
+class EulerPlant(NamedTuple):
+    """:class:`Plant` in the Euler form."""
+
+    model: int
+    P: np.ndarray
+    mixer: np.ndarray
+
+
+_PLANTS = {AttitudeModel.QUATERNION: QuatPlant, AttitudeModel.EULER: EulerPlant}
+
+
+def plant_arrays(model: int, P: np.ndarray, mixer: np.ndarray):
+    """The form's :class:`Plant` class holding ``P`` and ``mixer`` (one vehicle, or stacked over a batch:
+    ``P`` (N, PV_SIZE), ``mixer`` (N, 4, n_rot))."""
+    return _PLANTS[AttitudeModel(model)](int(model), P, mixer)
+
+
+def plant_inputs(params: VehicleParams, model: AttitudeModel):
+    """The :class:`Plant` (:class:`QuatPlant` / :class:`EulerPlant`) of ``params`` flown in the form ``model``."""
+    return plant_arrays(model, params.pvec.reshape((params.pvec.shape[0], 1)), np.ascontiguousarray(params.rotors.mixer))
+
+
+def plant_row(plants, i: int):
+    """Vehicle ``i`` of stacked plant inputs (:func:`plant_arrays`), its parameters as one column."""
+    return type(plants)(plants.model, plants.P[i].reshape((plants.P.shape[1], 1)), plants.mixer[i])
+
+
+@overload(plant_row)
+def _plant_row(plants, i):
+    cls = plants.instance_class
+
+    def impl(plants, i):
+        return cls(plants.model, plants.P[i].reshape((plants.P.shape[1], 1)), plants.mixer[i])
+    return impl
 
 
 def rotor_inputs(params: VehicleParams) -> Rotors:

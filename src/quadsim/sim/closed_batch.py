@@ -25,7 +25,7 @@ from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.io.errors import ScenarioError
 from quadsim.io.scenario import Scenario
 from quadsim.model.frames import Frame
-from quadsim.model.plant import Plant
+from quadsim.model.plant import plant_arrays, plant_row
 from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, QUAT_CODE
 from quadsim.sim.closedloop import ClosedLoopLog, MocapFeed, Timing, fly_closed_kernel
 from quadsim.sim.columns import trajectory_table
@@ -60,14 +60,13 @@ def fly_closed_batch(plants, X0, timing, ctrls, refs, allocs, out) -> None:
     nx = X0.shape[1]
     n = timing.t_grid.shape[0] - 1
     n_rot = allocs.P.shape[1]
-    PV = plants.P
     for i in prange(n_veh):
         log = ClosedLoopLog(np.empty((n + 1, nx)), np.empty((n + 1, 4)), np.empty((n + 1, n_rot)), np.empty(n + 1),
                             np.empty((0, n_rot)))
         X, REF, OMEGA = log.X, log.REF, log.OMEGA
         for k in range(nx):
             X[0, k] = X0[i, k]
-        plant = Plant(plants.model, PV[i].reshape((PV.shape[1], 1)), plants.mixer[i])
+        plant = plant_row(plants, i)
         code, l = fly_closed_kernel(plant, timing, controller_row(ctrls, i), reference_row(refs, i),
                                     AllocationInputs(allocs.scheme, allocs.P[i], allocs.w2_min[i], allocs.w2_max[i]),
                                     MocapFeed(np.zeros((0, 6)), 1), log)
@@ -137,7 +136,7 @@ def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: st
     n_rot = arrays["PALLOC"].shape[1]
     out = BatchOutputs(np.empty((n, nx)), np.empty((n, n_rot)), np.empty(n, dtype=np.int64),
                        np.empty(n, dtype=np.int64), np.empty((n, len(BATCH_METRICS))))
-    fly_closed_batch(Plant(model, arrays["PV"], arrays["MIX"]), arrays["X0"],
+    fly_closed_batch(plant_arrays(model, arrays["PV"], arrays["MIX"]), arrays["X0"],
                      Timing(kernel_stages(FIXED_STEP[integrator]), t_grid, n_sub),
                      controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"]),
                      reference_arrays(ref_kind, arrays["REFP"]),
