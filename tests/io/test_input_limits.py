@@ -84,17 +84,23 @@ def test_the_estimate_counts_rows_columns_closed_loop_and_sensors():
 #: In a child: warm up (imports, compilation), then the peak memory of one long run above the memory
 #: in use just before it [MiB] (``ru_maxrss`` is a high-water mark in KiB on Linux; statm in pages).
 _MEASURE = """
-import os, resource, sys
+import os, sys
 from quadsim.cli import main
 
 def rss():
     return int(open("/proc/self/statm").read().split()[1]) * os.sysconf("SC_PAGE_SIZE") / 2**20
 
+def peak():
+    line = next(l for l in open("/proc/self/status") if l.startswith("VmHWM:"))
+    return int(line.split()[1]) / 1024
+
 args = ["fly", "p000-hover", "-q", "--no-figures", "--set"]
-assert main([*args, "simulation.duration=1", "-o", "warm"]) == 0
+assert main([*args, "simulation.duration=1", "-o", "warm"]) == 0  # compiles (on an empty cache: a large peak)
+with open("/proc/self/clear_refs", "w") as f:  # reset the peak resident set size (VmHWM) to now
+    f.write("5")
 before = rss()
 assert main([*args, f"simulation.duration={sys.argv[1]}", "-o", "big"]) == 0
-print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024 - before)
+print(peak() - before)
 """
 
 

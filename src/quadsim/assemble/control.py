@@ -21,7 +21,7 @@ from quadsim.control.layout import CtrlKind
 from quadsim.control.tuning import authority, default_gains, design_lqr, pack
 from quadsim.io.control_spec import PERIOD_TOL, ClosedLoopSpec, default_rotor_speed_max, deg
 from quadsim.io.errors import ScenarioError
-from quadsim.model.frames import T_W, Frame, world_vectors, yaw_angles
+from quadsim.model.frames import T_W, Frame, world_vectors, yaw_angle
 from quadsim.model.params import VehicleParams
 from quadsim.model.rotor import RotorSet
 from quadsim.sim.closedloop import ALLOC_CLIP, ALLOC_PRIORITIZED
@@ -70,7 +70,7 @@ def _gains(kind: CtrlKind, spec: ClosedLoopSpec, nominal: VehicleParams, auth, r
 
 
 def _yaw_ned(yaw: float, frame: Frame) -> float:
-    return float(yaw_angles(yaw, frame))
+    return float(yaw_angle(yaw, frame))
 
 
 def build_reference(spec, frame: Frame, folder: Path | None = None) -> Reference:

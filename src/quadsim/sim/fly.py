@@ -18,7 +18,7 @@ import numpy as np
 from quadsim._version import __version__
 from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN
-from quadsim.model.frames import Frame, world_vectors, yaw_angles
+from quadsim.model.frames import Frame, world_vectors, yaw_angle
 from quadsim.model.inputs import rotor_speeds_at
 from quadsim.model.state import state_size
 from quadsim.sim.closedloop import run_setup_commands
@@ -88,7 +88,7 @@ def make_result(setup: Setup, status: RunStatus, reason: str, X: np.ndarray, ome
     table = trajectory_table(t, X[:, : state_size(setup.model)], setup.model, omega, setup.frame)
     columns, units = column_names(n), column_units(n)
     if REF is not None:
-        table = np.column_stack([table, world_vectors(REF[:, :3], setup.frame), yaw_angles(REF[:, 3], setup.frame)])
+        table = np.column_stack([table, world_vectors(REF[:, :3], setup.frame), yaw_angle(REF[:, 3], setup.frame)])
         columns = columns + REF_COLUMNS
         units.update(REF_UNITS)
     extra: dict[str, Any] = {}
