@@ -88,6 +88,7 @@ class StepPlants(NamedTuple):
     spin: np.ndarray  # (N, n_rot) spin directions (effects plant)
     E: np.ndarray  # (N, 6, n_rot) full effectiveness (effects plant)
     p_B: np.ndarray  # (N, n_rot, 3) rotor positions [m], FRD (effects plant)
+    axis_B: np.ndarray  # (N, n_rot, 3) unit thrust axes, FRD (effects plant: rotor aerodynamics)
 
 
 class StepControl(NamedTuple):
@@ -221,7 +222,7 @@ def _plain_vehicle(i, plants, ctl, mode, stages, dt, n_sub, inner_every, A, st, 
 @njit(cache=True)
 def _effects_vehicle(i, plants, fx, ctl, mode, stages, dt, n_sub, inner_every, A, st, sc) -> None:
     plant = EffectsPlant(Plant(plants.model, plants.PV[i].reshape((plants.PV.shape[1], 1)), plants.MIX[i]),
-                         Rotors(plants.k_F[i], plants.spin[i], plants.E[i], plants.p_B[i]), fx)
+                         Rotors(plants.k_F[i], plants.spin[i], plants.E[i], plants.p_B[i], plants.axis_B[i]), fx)
     ctx = (plant, Command(np.zeros(1), sc.CMD[i], _SPEED_ROWS), EffectsWork(sc.PVW[i], sc.RW[i]), sc.K[i], sc.XS[i])
     advance_effects(i, ctx, mode, plants.model, stages, dt, n_sub, inner_every, plants.k_F[i], ctl, A, st, sc)
 

@@ -36,6 +36,7 @@ from quadsim.integrate.status import RunStatus
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.model.effects import EP_W_MAX, EP_W_MIN
 from quadsim.model.frames import Frame
+from quadsim.model.plant import rotor_inputs
 from quadsim.model.params import PV_SIZE, VehicleParams
 from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
@@ -178,7 +179,8 @@ class BatchSimulator:
                           np.stack([np.ascontiguousarray(x.mixer) for x in r]), np.stack([x.k_F for x in r]),
                           np.stack([np.asarray(x.spin, dtype=float) for x in r]),
                           np.stack([np.ascontiguousarray(x.effectiveness) for x in r]),
-                          np.stack([np.ascontiguousarray(x.p_BRi_B) for x in r]))
+                          np.stack([np.ascontiguousarray(x.p_BRi_B) for x in r]),
+                          np.stack([rotor_inputs(p).axis_B for p in params]))
 
     def set_params(self, i: int, params: VehicleParams) -> None:
         """Fly ``params`` as vehicle ``i`` from now on (domain randomisation between episodes)."""
@@ -191,6 +193,7 @@ class BatchSimulator:
         pl.spin[i] = r.spin
         pl.E[i] = r.effectiveness
         pl.p_B[i] = r.p_BRi_B
+        pl.axis_B[i] = rotor_inputs(params).axis_B
 
     def reset(self, state: np.ndarray | None = None, mask: np.ndarray | None = None) -> None:
         """Put the vehicles (all, or those where ``mask`` is true) at ``state`` at time 0.
