@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from quadsim.io.results import RunFileError, read_results as load_run
-from quadsim.viz.geometry import vehicle_geometry, wrap_pi
+from quadsim.model.frames import wrap_angle
+from quadsim.viz.geometry import vehicle_geometry
 
 
 def test_load_run_reads_the_folder_contract(medke6):
@@ -90,8 +91,8 @@ def test_bad_folders_raise_one_line_errors(tmp_path, medke6):
         vehicle_geometry({"vehicle": {}}, "NED")
 
 
-def test_wrap_pi():
-    np.testing.assert_allclose(wrap_pi(np.array([0.0, 3 * np.pi / 2, -np.pi, np.pi, 7.0])),
+def test_wrap_angle():
+    np.testing.assert_allclose(wrap_angle(np.array([0.0, 3 * np.pi / 2, -np.pi, np.pi, 7.0])),
                                [0.0, -np.pi / 2, np.pi, np.pi, 7.0 - 2 * np.pi])
 
 

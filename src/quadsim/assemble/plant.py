@@ -20,7 +20,7 @@ from quadsim.model.rotation import quat_from_euler, rot_from_euler
 from quadsim.assemble.sensors import TURBULENCE_STREAM, ground_z_ned, random_stream
 from quadsim.io.vehicle import build_rotors
 from quadsim.model.rotor import allocate
-from quadsim.model.state import NX_EULER, NX_QUAT, AttitudeModel
+from quadsim.model.state import EULER, NX_EULER, NX_QUAT, P_W, Q_WB, V_B, W_B_EULER, W_B_QUAT, AttitudeModel
 
 
 def inertia_matrix(inertia, frame: str) -> np.ndarray:
@@ -63,10 +63,10 @@ def initial_state(scenario, model: AttitudeModel) -> np.ndarray:
         x = np.empty(NX_QUAT)
         q = np.empty(4)
         quat_from_euler(e, q)
-        x[0:3], x[3:6], x[6:10], x[10:13] = p_W, v_B, q, w_B
+        x[P_W], x[V_B], x[Q_WB], x[W_B_QUAT] = p_W, v_B, q, w_B
     else:
         x = np.empty(NX_EULER)
-        x[0:3], x[3:6], x[6:9], x[9:12] = p_W, v_B, e, w_B
+        x[P_W], x[V_B], x[EULER], x[W_B_EULER] = p_W, v_B, e, w_B
     return x
 
 

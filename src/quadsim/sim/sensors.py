@@ -30,7 +30,7 @@ from quadsim.model.frames import body_vectors, quaternions, world_vectors
 from quadsim.model.params import PV_G
 from quadsim.model.plant import Command, effects_plant_inputs
 from quadsim.model.rotation import eulers_from_quats, perturb_quat, rotation_matrix_from_euler
-from quadsim.model.state import EULER, Q_WB, AttitudeModel
+from quadsim.model.state import EULER, P_W, Q_WB, V_B, AttitudeModel, w_b_slice
 from quadsim.sim.result import SensorTable
 from quadsim.sim.setup import IMU_STREAM, MOCAP_STREAM, MocapSetup, Setup
 
@@ -52,7 +52,7 @@ def imu_truth(model: AttitudeModel, t: np.ndarray, X: np.ndarray, rows: np.ndarr
     """Noise-free specific force (n, 3) [m/s^2] and body rates (n, 3) [rad/s] at ``rows``, body FRD."""
     plant = effects_plant_inputs(params, model, effects)
     work = effects_work(params.rotors.n)
-    ow = 10 if model is AttitudeModel.QUATERNION else 9
+    w_sl = w_b_slice(model)
     g = params.pvec[PV_G]
     F = np.empty((len(rows), 3))
     W = np.empty((len(rows), 3))
@@ -62,13 +62,13 @@ def imu_truth(model: AttitudeModel, t: np.ndarray, X: np.ndarray, rows: np.ndarr
         times, values, kind = command_at(int(i))
         effects_rhs(float(t[i]), x, Command(times, values, kind), plant, work, xdot)
         if model is AttitudeModel.QUATERNION:
-            q0, q1, q2, q3 = x[6:10]
+            q0, q1, q2, q3 = x[Q_WB]
             R3 = np.array([2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3])
         else:
-            R3 = rotation_matrix_from_euler(*x[6:9])[2]
-        v, w = x[3:6], x[ow:ow + 3]
-        w_dot = xdot[ow:ow + 3]
-        a_B = xdot[3:6] + np.cross(w, v)
+            R3 = rotation_matrix_from_euler(*x[EULER])[2]
+        v, w = x[V_B], x[w_sl]
+        w_dot = xdot[w_sl]
+        a_B = xdot[V_B] + np.cross(w, v)
         F[j] = a_B - g * R3 + np.cross(w_dot, r_B) + np.cross(w, np.cross(w, r_B))
         W[j] = w
     return F, W
@@ -115,7 +115,7 @@ def sample_sensors(setup: Setup, t: np.ndarray, X: np.ndarray,
         rows = _rows(len(t), mc.rate_hz, dt)
         n = len(rows)
         dp, rv = mocap_noise(np.random.default_rng([sn.seed, MOCAP_STREAM]), mc, n)
-        p = X[rows, 0:3] + dp
+        p = X[rows][:, P_W] + dp
         if model is AttitudeModel.QUATERNION:
             Q = np.ascontiguousarray(X[rows][:, Q_WB])
         else:

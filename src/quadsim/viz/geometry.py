@@ -6,7 +6,6 @@ simulated or read back from a run folder (:func:`quadsim.io.results.read_results
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -83,9 +82,3 @@ def vehicle_geometry(scenario: dict[str, Any], frame: str) -> Geometry:
     up = np.array([0.0, 0.0, -1.0]) if fr is Frame.NED else np.array([0.0, 0.0, 1.0])
     arm = float(np.max(np.linalg.norm(pos, axis=1))) if len(pos) else 0.0
     return Geometry(positions=pos, spin=spin, up=up, arm_length=arm if arm > 0 else 0.1)
-
-
-def wrap_pi(a: np.ndarray) -> np.ndarray:
-    """Angles wrapped to (-pi, pi] [rad], any shape."""
-    w = np.mod(np.asarray(a, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
-    return np.where(w == -math.pi, math.pi, w)

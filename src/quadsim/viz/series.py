@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quadsim.sim.result import REF_POSITION, REF_YAW, SimResult
-from quadsim.viz.geometry import wrap_pi
+from quadsim.model.frames import wrap_angle
 
 #: World axis names of each frame (model-spec 1.2, 1.6).
 WORLD_AXES = {"NED": ("north", "east", "down"), "ENU": ("east", "north", "up")}
@@ -154,7 +154,7 @@ def _tracking(run: SimResult) -> list[Panel]:
         rows.append(Row("yaw [deg]", (Series("yaw", run["yaw"] * _DEG),
                                       Series("yaw_ref", run[REF_YAW] * _DEG, dashed=True))))
         err_rows.append(Row("e yaw [deg]", (Series("yaw - yaw_ref (wrapped)",
-                                                   wrap_pi(run["yaw"] - run[REF_YAW]) * _DEG),)))
+                                                   wrap_angle(run["yaw"] - run[REF_YAW]) * _DEG),)))
     return [Panel("tracking", f"reference vs actual, {fr}", tuple(rows)),
             Panel("tracking_error", f"tracking error, {fr}", tuple(err_rows))]
 
