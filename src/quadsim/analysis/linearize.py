@@ -39,6 +39,7 @@ from quadsim.analysis.symbolic import numeric_error_state, numeric_model, param_
 from quadsim.analysis.trim import STATE_NAMES, STATE_UNITS, WRENCH_NAMES, WRENCH_UNITS, OperatingPoint
 from quadsim.model.frames import T_B, T_W, Frame, euler_angles
 from quadsim.model.params import VehicleParams
+from quadsim.model.state import EULER, P_W, V_B, W_B_EULER
 
 ERROR_STATE_NAMES = ("x", "y", "z", "u", "v", "w", "dtheta_x", "dtheta_y", "dtheta_z", "p", "q", "r")
 
@@ -186,7 +187,7 @@ def linearize(params: VehicleParams, op: OperatingPoint, *, inputs: InputKind | 
     A, Bw = jacobians(params, op, form)
     names = STATE_NAMES if form is StateForm.EULER else ERROR_STATE_NAMES
     units = STATE_UNITS
-    x0 = op.x.copy() if form is StateForm.EULER else np.concatenate([op.x[0:6], np.zeros(3), op.x[9:12]])
+    x0 = op.x.copy() if form is StateForm.EULER else np.concatenate([op.x[P_W], op.x[V_B], np.zeros(3), op.x[W_B_EULER]])
     n_rot = params.rotors.n
     K = params.rotors.mixer @ np.diag(2.0 * op.omega)  # d(wrench)/d(omega), spec 7
     if inputs is InputKind.ROTOR:
@@ -249,7 +250,7 @@ def _to_enu(A, B, x0, u0, form, inputs, n):
     B2 = S @ B @ np.linalg.inv(Su)
     x = S @ x0
     if form is StateForm.EULER:  # angles are affine: psi' = pi/2 - psi (spec 1.6)
-        x[6:9] = euler_angles(x0[6:9], Frame.ENU)
+        x[EULER] = euler_angles(x0[EULER], Frame.ENU)
     return A2, B2, x, Su @ u0
 
 

@@ -35,6 +35,7 @@ from quadsim.model.dynamics import EULER_COS_PITCH_MIN, rhs_euler
 from quadsim.model.params import VehicleParams
 from quadsim.model.rotation import quat_from_euler, rotation_matrix_from_euler
 from quadsim.model.rotor import allocate
+from quadsim.model.state import EULER, I_EULER, I_PITCH, I_V, P_W, V_B, W_B_EULER
 
 #: Names of the 12 Euler-form states (NED/FRD), as the trajectory columns (spec section 2).
 STATE_NAMES = ("x", "y", "z", "u", "v", "w", "roll", "pitch", "yaw", "p", "q", "r")
@@ -243,20 +244,20 @@ def trim(params: VehicleParams, condition: TrimCondition, *, omega_max: float | 
         wrench = np.array([T0 * (1.0 + z[2]), tau_scale * z[3], tau_scale * z[4], tau_scale * z[5]])
         R = rotation_matrix_from_euler(roll, pitch, yaw)
         x = np.zeros(12)
-        x[0:3] = cond.position
-        x[3:6] = R.T @ v_W
-        x[6:9] = roll, pitch, yaw
+        x[P_W] = cond.position
+        x[V_B] = R.T @ v_W
+        x[EULER] = roll, pitch, yaw
         if rate:
-            x[9:12] = _body_rates_for_yaw_rate(roll, pitch, rate)
+            x[W_B_EULER] = _body_rates_for_yaw_rate(roll, pitch, rate)
         return x, wrench
 
     def residual(z: np.ndarray) -> np.ndarray:
         x, wrench = unpack(z)
-        if abs(math.cos(x[7])) < EULER_COS_PITCH_MIN:
+        if abs(math.cos(x[I_PITCH])) < EULER_COS_PITCH_MIN:
             return np.full(12 + coordinated, 1e6)
         r = (_xdot(x, wrench, params) - target) * weight
         if coordinated:
-            r = np.append(r, x[4] / max(V, 1.0))
+            r = np.append(r, x[I_V + 1] / max(V, 1.0))
         return r
 
     # start: the attitude that points the thrust against gravity, drag and the centripetal force
@@ -269,23 +270,23 @@ def trim(params: VehicleParams, condition: TrimCondition, *, omega_max: float | 
     z = np.where(np.abs(sol.x) < _ZERO_SNAP, 0.0, sol.x)  # solver noise (1e-30 rad) -> exact zeros
     x, wrench = unpack(z)
     res = float(np.linalg.norm(_xdot(x, wrench, params) - target))
-    if not np.isfinite(res) or res > RESIDUAL_MAX or (coordinated and abs(x[4]) > 1e-9 * max(V, 1.0)):
+    if not np.isfinite(res) or res > RESIDUAL_MAX or (coordinated and abs(x[I_V + 1]) > 1e-9 * max(V, 1.0)):
         raise TrimError(_condition_key(cond), f"no steady solution found for {cond.label} "
                                               f"(residual {res:.3g} after {sol.nfev} evaluations)")
-    if abs(math.cos(x[7])) < 1e-3:
+    if abs(math.cos(x[I_PITCH])) < 1e-3:
         raise TrimError(_condition_key(cond), f"{cond.label} needs pitch near +-90 deg (Euler singularity)")
-    if math.cos(x[6]) * math.cos(x[7]) <= 0.0 or wrench[0] <= 0.0:  # thrust must not point down
-        T_up = wrench[0] * math.cos(x[6]) * math.cos(x[7])
+    if math.cos(x[I_EULER]) * math.cos(x[I_PITCH]) <= 0.0 or wrench[0] <= 0.0:  # thrust must not point down
+        T_up = wrench[0] * math.cos(x[I_EULER]) * math.cos(x[I_PITCH])
         raise TrimError(_condition_key(cond), f"{cond.label} needs an upward thrust of {T_up:.4g} N <= 0 "
                                               "(only inverted flight or negative thrust would hold it)")
     if wrench[0] <= 0.0:
         raise TrimError(_condition_key(cond), f"{cond.label} needs thrust {wrench[0]:.4g} N <= 0")
-    x[6], x[8] = _wrap(x[6]), _wrap(x[8])
+    x[I_EULER], x[I_EULER + 2] = _wrap(x[I_EULER]), _wrap(x[I_EULER + 2])
     x += 0.0  # no negative zeros in reports
     omega = _rotor_speeds(params, wrench, cond, omega_min, omega_max)
     q = np.empty(4)
-    quat_from_euler(x[6:9].copy(), q)
-    x_quat = np.concatenate([x[0:6], q, x[9:12]])
+    quat_from_euler(x[EULER].copy(), q)
+    x_quat = np.concatenate([x[P_W], x[V_B], q, x[W_B_EULER]])
     for arr in (x, x_quat, wrench, omega, target):
         arr.setflags(write=False)
     return OperatingPoint(condition=cond, x=x, x_quat=x_quat, wrench=wrench, omega=omega, xdot=target,
