@@ -203,6 +203,31 @@ def _owned(folder: Path, patterns: Iterable[str]) -> list[str]:
 # the lock
 
 
+def lock_file(lock_path: Path, mode: int = 0o666) -> int | None:
+    """Take an exclusive ``flock`` on ``lock_path`` (created if missing) without waiting.
+
+    Returns the open descriptor, or None when another process holds the lock. If the holder
+    removed the file after we opened it, the new file is locked instead (the inode is checked).
+    ``OSError`` from creating the file propagates.
+    """
+    import fcntl
+
+    while True:
+        fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, mode)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(fd)
+            return None
+        try:
+            same = os.stat(lock_path).st_ino == os.fstat(fd).st_ino
+        except FileNotFoundError:
+            same = False
+        if same:
+            return fd
+        os.close(fd)
+
+
 @contextlib.contextmanager
 def output_lock(target, key: str = "-o") -> Iterator[Path]:
     """Hold the writer's lock of ``target`` (a folder or a file): ``.NAME.lock`` beside it.
@@ -211,29 +236,16 @@ def output_lock(target, key: str = "-o") -> Iterator[Path]:
     when released; yields the absolute target. Also repairs what killed writers left beside it
     (see the module docstring).
     """
-    import fcntl
-
     path = _absolute(target, key)
     lock_path = path.parent / f".{path.name}.lock"
-    while True:
-        try:
-            fd = os.open(lock_path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
-        except OSError as exc:
-            raise OutputError(key, f"{target}: cannot create the lock file {lock_path} "
-                                   f"({exc.strerror or exc})") from None
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(fd)
-            raise OutputError(key, f"{target} is being written by another quadsim process; wait for it "
-                                   "or choose another output") from None
-        try:  # the file we locked may have been removed by the holder we waited for: lock the new one
-            same = os.stat(lock_path).st_ino == os.fstat(fd).st_ino
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
+    try:
+        fd = lock_file(lock_path)
+    except OSError as exc:
+        raise OutputError(key, f"{target}: cannot create the lock file {lock_path} "
+                               f"({exc.strerror or exc})") from None
+    if fd is None:
+        raise OutputError(key, f"{target} is being written by another quadsim process; wait for it "
+                               "or choose another output")
     try:
         _repair(path)
         yield path

@@ -16,8 +16,6 @@ file at all is moved to ``OUT/quarantine/``; rows of a run already in another pa
 
 from __future__ import annotations
 
-import errno
-import fcntl
 import json
 import os
 import re
@@ -31,6 +29,7 @@ from typing import Any
 import numpy as np
 import pyarrow as pa
 
+from quadsim.io.outdir import lock_file
 from quadsim.sweep.montecarlo import FINAL_COLUMNS, STATUS_COLUMNS
 from quadsim.sweep.spec import SweepError, run_seed
 
@@ -397,23 +396,10 @@ def locked(out: Path) -> Iterator[None]:
     created = not out.exists()
     out.mkdir(parents=True, exist_ok=True)
     path = out / LOCK_FILE
-    while True:
-        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
-            os.close(fd)
-            if exc.errno not in (errno.EAGAIN, errno.EACCES):
-                raise
-            raise SweepError("-o", f"{out} is in use by another quadsim sweep{_holder(path)}: wait until it "
-                                   "ends, or choose another folder") from None
-        try:  # the file may have been removed by its last holder after we opened it: lock the new one
-            same = os.fstat(fd).st_ino == os.stat(path).st_ino
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
-        os.close(fd)
+    fd = lock_file(path, 0o644)
+    if fd is None:
+        raise SweepError("-o", f"{out} is in use by another quadsim sweep{_holder(path)}: wait until it "
+                               "ends, or choose another folder")
     try:
         os.ftruncate(fd, 0)
         os.write(fd, f"{os.getpid()}\n".encode())
