@@ -28,6 +28,13 @@ from quadsim.sim.closedloop import ALLOC_CLIP, ALLOC_PRIORITIZED
 from quadsim.sim.sensors import mocap_noise
 from quadsim.sim.setup import ControlSetup
 from quadsim.traj import Reference, harmonic, load_csv, min_snap, setpoint, steps
+from quadsim.traj.flat import REF_ACC
+
+#: Largest share of the rotors' total thrust a reference may ask for (the rest is left to the
+#: attitude control, which steers by thrust differences).
+REF_THRUST_SHARE = 0.9
+#: Sampling of the reference's acceleration for :func:`check_reference_thrust`: step [s], most samples.
+REF_CHECK_STEP, REF_CHECK_SAMPLES = 0.005, 20001
 
 
 def nominal_vehicle(params: VehicleParams, spec: ClosedLoopSpec) -> VehicleParams:
@@ -107,6 +114,31 @@ def build_reference(spec, frame: Frame, folder: Path | None = None) -> Reference
                    P @ np.asarray(ph, float), r.speed, r.ramp_time, yaw, label=f"{r.type}, {r.speed:g} m/s")
     return ref
 
+
+def check_reference_thrust(ref: Reference, key: str, mass: float, gravity: float, thrust_max: float,
+                           duration: float) -> None:
+    r"""Refuse (ScenarioError on ``key``) a reference whose acceleration the rotors cannot give.
+
+    Following the reference takes the thrust :math:`T(t) = m\,\lVert a(t) - g\,e_z\rVert` (NED,
+    flatness: the thrust is the only force besides gravity), with :math:`a(t)` the reference's
+    acceleration sampled every :data:`REF_CHECK_STEP` s over the flight (at most
+    :data:`REF_CHECK_SAMPLES` samples); ``thrust_max`` [N] is the rotors' total thrust at
+    ``actuators.rotor_speed_max``. Refused when :math:`\max_t T > ` :data:`REF_THRUST_SHARE`
+    ``* thrust_max``.
+    """
+    t_end = min(float(ref.duration), float(duration))
+    n = int(min(REF_CHECK_SAMPLES, math.ceil(t_end / REF_CHECK_STEP) + 1))
+    t = np.linspace(0.0, t_end, max(n, 2))
+    a = ref.sample(t)[:, REF_ACC]
+    need = mass * np.linalg.norm(a - np.array([0.0, 0.0, gravity]), axis=1)
+    i = int(np.argmax(need))
+    if need[i] > REF_THRUST_SHARE * thrust_max:
+        raise ScenarioError(key, f"the reference needs {need[i]:.3g} N of thrust at t = {t[i]:.3g} s "
+                                 f"(acceleration {np.linalg.norm(a[i]):.3g} m/s^2), "
+                                 f"more than {REF_THRUST_SHARE:.0%} of the rotors' {thrust_max:.3g} N at "
+                                 "actuators.rotor_speed_max; slow it down or smooth it")
+
+
 def control_setup(scenario, spec: ClosedLoopSpec, params: VehicleParams, n_steps: int,
                   folder: Path | None = None) -> ControlSetup:
     """Controller (default gains overridden by the spec), reference, allocation and limits of ``spec``.
@@ -138,8 +170,12 @@ def control_setup(scenario, spec: ClosedLoopSpec, params: VehicleParams, n_steps
         every = int(round(1.0 / (sn.mocap.rate_hz * sim.dt)))
         rng = random_stream(scenario, MOCAP_STREAM)  # the samples sensors_mocap.csv gets (same stream, same order)
         mocap = np.column_stack(mocap_noise(rng, mocap_setup(sn.mocap), n_steps // every + 1))
+    ref = build_reference(spec.reference, frame, folder)
+    plant = plant_vehicle(params, spec)
+    check_reference_thrust(ref, "reference.file" if spec.reference.type == "csv" else "reference",
+                           params.mass, params.gravity, float(np.sum(plant.rotors.k_F)) * w_max ** 2, sim.duration)
     return ControlSetup(
-        nominal=nominal, controller=ctrl, reference=build_reference(spec.reference, frame, folder),
+        nominal=nominal, controller=ctrl, reference=ref,
         omega_min=omega_min, omega_max=omega_max, omega_hover=w_h, P_alloc=P,
         alloc_scheme=ALLOC_CLIP if act.allocation == "clip" else ALLOC_PRIORITIZED,
         n_sub=int(round(1.0 / (rate * sim.dt))), limits=spec.limits.model_dump(), mocap=mocap, mocap_every=every)

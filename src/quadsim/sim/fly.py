@@ -4,6 +4,12 @@ The one place where a plant is flown, open or closed loop: :func:`fly` runs the 
 (:mod:`quadsim.sim.openloop`) or the closed loop (:mod:`quadsim.sim.closedloop`) and
 :func:`make_result` turns the states into the result table in the scenario's frame, with the
 events, the sensor tables and (closed loop) the reference columns and metrics.
+
+A closed loop that runs away ends ``diverged`` even with finite states and no ``[limits]``
+(:func:`envelope_reason`): when the vehicle is farther from the reference than
+:data:`ENVELOPE_ERROR_MIN` plus :data:`ENVELOPE_EXTENT_FACTOR` times the reference's extent (the
+largest distance of the reference's positions from the vehicle's start), no controller is
+following it any more. The trajectory is kept whole, so the runaway can be looked at.
 """
 
 from __future__ import annotations
@@ -20,7 +26,7 @@ from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN
 from quadsim.model.frames import Frame, world_vectors, yaw_angle
 from quadsim.model.inputs import rotor_speeds_at
-from quadsim.model.state import state_size
+from quadsim.model.state import P_W, state_size
 from quadsim.sim.closedloop import run_setup_commands
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.events import run_events
@@ -33,6 +39,26 @@ from quadsim.traj import RefKind
 
 #: Units of the reference columns of a closed-loop result.
 REF_UNITS = {"x_ref": "m", "y_ref": "m", "z_ref": "m", "yaw_ref": "rad"}
+#: Envelope of a closed loop: position error [m] always allowed, and per metre of reference extent.
+ENVELOPE_ERROR_MIN, ENVELOPE_EXTENT_FACTOR = 10.0, 2.0
+
+
+def envelope_reason(t: np.ndarray, p_W: np.ndarray, p_ref_W: np.ndarray) -> str:
+    """Why the vehicle at ``p_W`` (k, 3) [m] left the envelope around ``p_ref_W`` (k, 3) [m], or "".
+
+    The bound is ``ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR * max_t |p_ref(t) - p(0)|`` on
+    ``|p(t) - p_ref(t)|``; the first time ``t`` [s] beyond it is named.
+    """
+    if len(t) == 0:
+        return ""
+    bound = ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR * float(np.max(np.linalg.norm(p_ref_W - p_W[0], axis=1)))
+    err = np.linalg.norm(p_W - p_ref_W, axis=1)
+    out = np.flatnonzero(err > bound)
+    if len(out) == 0:
+        return ""
+    i = int(out[0])
+    return (f"left the envelope at t = {t[i]:.6g} s: position error {err[i]:.4g} m to the reference "
+            f"(bound {bound:.4g} m = {ENVELOPE_ERROR_MIN:g} m + {ENVELOPE_EXTENT_FACTOR:g} x the reference's extent)")
 
 
 def fly(setup: Setup, progress: Callable[[float], None] | None = None, controller=None) -> SimResult:
@@ -70,6 +96,9 @@ def fly(setup: Setup, progress: Callable[[float], None] | None = None, controlle
         reason = diverged_reason(t_stop)
     elif status is RunStatus.SINGULAR:
         reason = singular_reason(t_stop, EULER_COS_PITCH_MIN)
+    elif status is RunStatus.COMPLETED:
+        reason = envelope_reason(setup.t_grid[:k], X[:k, P_W], REF[:k, :3])
+        status = RunStatus.DIVERGED if reason else status
     zero = np.zeros(1)
     return make_result(setup, status, reason, X[:k], OMEGA[:k], wall,
                        lambda i: (zero, np.ascontiguousarray(WCMD[i:i + 1]), 0), REF[:k])

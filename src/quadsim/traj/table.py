@@ -1,10 +1,22 @@
-r"""References from tables of time (CSV files): an interpolating quintic spline (:attr:`RefKind.POLY`).
+r"""References from tables of time (CSV files): a quintic spline per axis (:attr:`RefKind.POLY`).
 
-The table rows ``t, x, y, z[, yaw]`` (s, m NED, rad) are interpolated by a not-a-knot spline of
-degree ``min(5, rows - 1)`` per axis (:func:`scipy.interpolate.make_interp_spline`), so
-position, velocity, acceleration, jerk and (degree 5) snap are continuous and exact at the rows.
-The spline passes through every row: a dense, noisy table gives a wiggly reference; smooth or
-thin it first. Before the first row and after the last the end row holds, at rest.
+The table rows ``t, x, y, z[, yaw]`` (s, m NED, rad) become a spline of degree
+``min(5, rows - 1)`` per axis, so position, velocity, acceleration, jerk and (degree 5) snap are
+continuous:
+
+* a *sparse* table (every row at least :data:`KNOT_SPACING` after the one before) is
+  interpolated (not-a-knot, :func:`scipy.interpolate.make_interp_spline`): the rows are
+  waypoints and the spline passes through each of them;
+* a *dense* table (some rows closer than :data:`KNOT_SPACING`, e.g. a 200 Hz log) is
+  *approximated*: a least-squares quintic spline (:func:`scipy.interpolate.make_lsq_spline`)
+  whose knots are rows picked at least :data:`KNOT_SPACING` apart. Rounding or measurement
+  noise of amplitude e in rows h apart would become an acceleration of order e / h^2 in an
+  interpolating spline (0.1 mm at 200 Hz: ~4 m/s^2, and jerk and snap far beyond what a vehicle
+  can follow); with knots H apart the spline cannot bend faster than H, so the noise is averaged
+  away while motion slower than H is kept (a quintic over H = 0.2 s follows a 1 Hz figure-8 to
+  well under 1 mm).
+
+Before the first row and after the last the spline's end holds, at rest.
 """
 
 from __future__ import annotations
@@ -24,12 +36,37 @@ from quadsim.traj.steps import setpoint
 
 #: Spline degree for tables with enough rows (5 keeps snap continuous).
 SPLINE_DEGREE = 5
+#: Shortest time between spline knots [s]: rows closer than this are approximated, not interpolated.
+KNOT_SPACING = 0.2
+
+
+def _knots(t: np.ndarray) -> np.ndarray:
+    """Rows' times at least :data:`KNOT_SPACING` apart, from the first row to the last [s]."""
+    picked = [t[0]]
+    for ti in t[1:-1]:
+        if ti - picked[-1] >= KNOT_SPACING and t[-1] - ti >= KNOT_SPACING:
+            picked.append(ti)
+    picked.append(t[-1])
+    return np.asarray(picked)
+
+
+def _axis_splines(t: np.ndarray, columns, k: int):
+    """One spline per column: interpolating (sparse rows) or least squares on :func:`_knots` (dense)."""
+    from scipy.interpolate import make_interp_spline, make_lsq_spline
+
+    if np.min(np.diff(t)) >= KNOT_SPACING:
+        return t, [make_interp_spline(t, y, k=k) for y in columns]
+    breaks = _knots(t)
+    knots = np.concatenate([np.full(k, t[0]), breaks, np.full(k, t[-1])])
+    try:
+        return breaks, [make_lsq_spline(t, y, knots, k=k) for y in columns]
+    except (ValueError, np.linalg.LinAlgError):
+        raise ValueError(f"the rows are too uneven for a spline with knots {KNOT_SPACING:g} s apart "
+                         "(give evenly spaced rows, or rows at least that far apart)") from None
 
 
 def spline_table(t, positions, yaw=None, label: str = "table") -> Reference:
-    """Interpolating spline through rows at times ``t`` [s] (positions (n, 3) [m], yaw (n,) [rad])."""
-    from scipy.interpolate import make_interp_spline
-
+    """Spline of rows at times ``t`` [s] (positions (n, 3) [m], yaw (n,) [rad]); see the module text."""
     t = np.asarray(t, dtype=np.float64).reshape(-1)
     P = np.asarray(positions, dtype=np.float64).reshape(len(t), 3)
     psi = np.zeros(len(t)) if yaw is None else np.unwrap(np.asarray(yaw, dtype=np.float64).reshape(len(t)))
@@ -40,13 +77,12 @@ def spline_table(t, positions, yaw=None, label: str = "table") -> Reference:
     if len(t) == 1:
         return setpoint(P[0], float(psi[0]))
     k = min(SPLINE_DEGREE, len(t) - 1)
-    n = len(t) - 1
-    coefs = np.zeros((n, POLY_NDIM, POLY_NCOEF))
-    for d, y in enumerate((P[:, 0], P[:, 1], P[:, 2], psi)):
-        s = make_interp_spline(t, y, k=k)
+    breaks, splines = _axis_splines(t, (P[:, 0], P[:, 1], P[:, 2], psi), k)
+    coefs = np.zeros((len(breaks) - 1, POLY_NDIM, POLY_NCOEF))
+    for d, s in enumerate(splines):
         for m in range(k + 1):  # Taylor coefficients at each left break: s^(m)(t_i) / m!
-            coefs[:, d, m] = s(t[:-1], nu=m) / math.factorial(m)
-    return pack_poly(t, coefs, label=label)
+            coefs[:, d, m] = s(breaks[:-1], nu=m) / math.factorial(m)
+    return pack_poly(breaks, coefs, label=label)
 
 
 def load_csv(path: str | Path) -> Reference:
