@@ -10,11 +10,11 @@ continuous:
 * a *dense* table (some rows closer than :data:`KNOT_SPACING`, e.g. a 200 Hz log) is
   *approximated*: a least-squares quintic spline (:func:`scipy.interpolate.make_lsq_spline`)
   whose knots are rows picked at least :data:`KNOT_SPACING` apart. Rounding or measurement
-  noise of amplitude e in rows h apart would become an acceleration of order e / h^2 in an
-  interpolating spline (0.1 mm at 200 Hz: ~4 m/s^2, and jerk and snap far beyond what a vehicle
-  can follow); with knots H apart the spline cannot bend faster than H, so the noise is averaged
-  away while motion slower than H is kept (a quintic over H = 0.2 s follows a 1 Hz figure-8 to
-  well under 1 mm).
+  noise of amplitude e in rows h apart would become an acceleration of order e / h^2 or more in
+  an interpolating spline (0.1 mm rounding at 200 Hz on a 1 m/s figure-8: errors up to 14 m/s^2,
+  with jerk and snap far beyond what a vehicle can follow); with knots H apart the spline cannot
+  bend faster than H, so the noise is averaged away while motion slower than H is kept (the same
+  table: position within 0.02 mm, acceleration within 2e-3 m/s^2 away from the table's ends).
 
 Before the first row and after the last the spline's end holds, at rest.
 """
