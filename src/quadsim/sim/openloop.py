@@ -115,9 +115,7 @@ def _simulate_effects(params, x0, model, command, t_grid, integrator, rtol, atol
     cmd = command_inputs(command)
     work = effects_work(params.rotors.n)
     if integrator in ADAPTIVE_METHODS:
-        from scipy.integrate import solve_ivp
-
-        from quadsim.integrate.adaptive import QUAT_STABILIZATION
+        from quadsim.integrate.adaptive import QUAT_STABILIZATION, solve_segments
         from quadsim.model.state import Q_WB
 
         quat = model is AttitudeModel.QUATERNION
@@ -132,18 +130,7 @@ def _simulate_effects(params, x0, model, command, t_grid, integrator, rtol, atol
                 progress(t)
             return xdot
 
-        with np.errstate(all="ignore"):
-            sol = solve_ivp(fun, (t_grid[0], t_grid[-1]), x0, method=integrator, t_eval=t_grid, rtol=rtol, atol=atol)
-        X = np.ascontiguousarray(sol.y.T)
-        finite = np.all(np.isfinite(X), axis=1)
-        if not np.all(finite):
-            bad = int(np.argmin(finite))
-            return RunStatus.DIVERGED, X[:bad], diverged_reason(float(t_grid[bad]))
-        if sol.status != 0:
-            return RunStatus.DIVERGED, X, f"{integrator} failed: {sol.message}"
-        if quat:
-            X[:, Q_WB] /= np.linalg.norm(X[:, Q_WB], axis=1, keepdims=True)
-        return RunStatus.COMPLETED, X, ""
+        return solve_segments(fun, integrator, t_grid, x0, rtol, atol, cmd.times, quat)
     stages = kernel_stages(FIXED_STEP[integrator])
     n = len(t_grid) - 1
     X = np.empty((n + 1, len(x0)))
