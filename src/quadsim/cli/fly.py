@@ -54,26 +54,28 @@ def fly_command(args) -> int:
     from quadsim.io.outdir import OutputError, default_folder, staged_output
     from quadsim.io.results import write_result_files
     from quadsim.run import simulate
+    from quadsim.viz.plots import FigureWorkers, start_figure_workers, write_figures
 
     out = Path(args.out) if args.out else default_folder(scenario.name, Path(args.scenario).stem)
     try:
-        # the folder is a transaction: staged beside OUT, committed after the last file; the lock
-        # is taken before the run, so a second writer of OUT is refused at once
-        with staged_output(out) as stage:
-            update, close = _progress_bar(scenario.simulation.duration, args.quiet)
-            try:
-                result = simulate(scenario, progress=update)
-            finally:
-                close()
-            write_result_files(result, stage)
-            if not args.no_figures:
-                from quadsim.viz.plots import write_figures
+        # figure workers forked first (before the lock and any thread): they import matplotlib
+        # while this process compiles and simulates; they stop (are killed on an error) at the end
+        with start_figure_workers() if not args.no_figures else FigureWorkers(0) as workers:
+            # the folder is a transaction: staged beside OUT, committed after the last file; the
+            # lock is taken before the run, so a second writer of OUT is refused at once
+            with staged_output(out) as stage:
+                update, close = _progress_bar(scenario.simulation.duration, args.quiet)
+                try:
+                    result = simulate(scenario, progress=update)
+                finally:
+                    close()
+                write_result_files(result, stage)
+                if not args.no_figures:
+                    write_figures(result, stage / "figures", fmt=args.figures, workers=workers)
+                if args.report:
+                    from quadsim.viz.report import REPORT_NAME, report_html
 
-                write_figures(result, stage / "figures", fmt=args.figures)
-            if args.report:
-                from quadsim.viz.report import REPORT_NAME, report_html
-
-                (stage / REPORT_NAME).write_text(report_html(result), encoding="utf-8")
+                    (stage / REPORT_NAME).write_text(report_html(result), encoding="utf-8")
     except (ScenarioError, OutputError) as exc:
         return fail(exc)
     except OSError as exc:

@@ -124,7 +124,7 @@ def figure_specs(result):
     return specs
 
 
-def write_figures(result, folder, fmt: str = "png") -> list[Path]:
+def write_figures(result, folder, fmt: str = "png", workers: FigureWorkers | None = None) -> list[Path]:
     """Write every figure of :func:`figure_specs` into ``folder`` as ``STEM.fmt``.
 
     Parameters
@@ -135,6 +135,10 @@ def write_figures(result, folder, fmt: str = "png") -> list[Path]:
         Output folder (created if needed).
     fmt : {"png", "pdf", "svg"}
         File format: PNG raster at 110 dpi, or vector PDF/SVG.
+    workers : FigureWorkers, optional
+        Worker processes started earlier (:func:`start_figure_workers`), which have imported
+        matplotlib meanwhile; without them the figures are rendered in workers started here (or
+        in this process where one worker is all there is).
 
     Returns
     -------
@@ -148,36 +152,150 @@ def write_figures(result, folder, fmt: str = "png") -> list[Path]:
     """
     if fmt not in FIGURE_FORMATS:
         raise ValueError(f"figure format must be one of {', '.join(FIGURE_FORMATS)}, got {fmt!r}")
-    plt = _plt()
     folder = Path(folder)
     folder.mkdir(parents=True, exist_ok=True)
-    specs = figure_specs(result)
-    jobs = _jobs(len(specs))
-    if jobs > 1:  # render in forked workers: matplotlib is single-threaded, figures are independent
+    if workers is None:
+        with start_figure_workers() as own:
+            return write_figures(result, folder, fmt, own)
+    if not workers.processes:
+        plt = _plt()
+        return [_render(plt, stem, build, folder, fmt) for stem, build in figure_specs(result)]
+    return workers.render(as_result(result), folder, fmt)
+
+
+def start_figure_workers(n_figures: int = 6) -> FigureWorkers:
+    """Fork the figure worker processes now (:func:`_jobs` of them; none where one is all there
+    is): they import matplotlib while the caller loads, compiles and simulates. Use as a context
+    manager (the workers stop at its end) and pass it to :func:`write_figures`."""
+    return FigureWorkers(_jobs(n_figures))
+
+
+class FigureWorkers:
+    """Forked processes that render figures (matplotlib is single-threaded, figures independent).
+
+    Each worker dies with its parent (``PR_SET_PDEATHSIG``), ignores Ctrl-C (the parent stops
+    it: an interrupted or failed :meth:`render` kills every worker before it returns, so no worker
+    writes into a folder after that, e.g. a staging folder being rolled back) and holds no lock
+    taken after the fork. Workers are forked before any thread of the caller's run exists.
+    """
+
+    def __init__(self, jobs: int) -> None:
+        self.processes: list = []
+        self._conns: list = []
+        if jobs <= 1:
+            return
         import multiprocessing
-        from concurrent.futures import ProcessPoolExecutor
 
-        global _FORK_SPECS
-        _FORK_SPECS = (specs, folder, fmt)
-        pool = ProcessPoolExecutor(max_workers=jobs, mp_context=multiprocessing.get_context("fork"),
-                                   initializer=_worker_init, initargs=(os.getpid(),))
+        ctx = multiprocessing.get_context("fork")
+        parent = os.getpid()
         try:
-            paths = list(pool.map(_render_forked, range(len(specs))))
-        except BaseException:  # Ctrl-C or a failed figure: drop the queued figures, do not render them
-            pool.shutdown(wait=True, cancel_futures=True)
+            for _ in range(jobs):
+                here, there = ctx.Pipe()
+                proc = ctx.Process(target=_worker_main, args=(there, parent), daemon=True)
+                proc.start()
+                there.close()
+                self.processes.append(proc)
+                self._conns.append(here)
+        except BaseException:
+            self.close(kill=True)
             raise
-        finally:
-            _FORK_SPECS = None
-        pool.shutdown(wait=True)
+
+    def __enter__(self) -> FigureWorkers:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.close(kill=exc_type is not None)
+
+    def render(self, run: SimResult, folder: Path, fmt: str) -> list[Path]:
+        """Render every figure of ``run`` into ``folder``, one figure per idle worker at a time."""
+        import pickle
+        from multiprocessing.connection import wait
+
+        n = len(figure_specs(run))
+        job = pickle.dumps((run, folder, fmt), protocol=pickle.HIGHEST_PROTOCOL)
+        paths: list = [None] * n
+        try:
+            for conn in self._conns:
+                conn.send_bytes(job)
+            queue = list(range(n))
+            busy = {}
+            for conn in self._conns:
+                if queue:
+                    busy[conn] = queue.pop(0)
+                    conn.send(busy[conn])
+            while busy:
+                for conn in wait(list(busy)):
+                    try:
+                        ok, value = conn.recv()
+                    except EOFError:
+                        raise RuntimeError("a figure worker process died") from None
+                    if not ok:
+                        raise value
+                    paths[busy.pop(conn)] = Path(value)
+                    if queue:
+                        busy[conn] = queue.pop(0)
+                        conn.send(busy[conn])
+            for conn in self._conns:
+                conn.send(None)  # this job is done
+        except BaseException:  # Ctrl-C or a failed figure: stop now, render nothing more
+            self.close(kill=True)
+            raise
         return paths
-    return [_render(plt, stem, build, folder, fmt) for stem, build in specs]
+
+    def close(self, kill: bool = False) -> None:
+        """Stop the workers (``kill``: at once, SIGKILL) and wait for them."""
+        for conn in self._conns:
+            if not kill:
+                try:
+                    conn.send_bytes(_EXIT)
+                except OSError:
+                    kill = True
+            conn.close()
+        for proc in self.processes:
+            if kill:
+                proc.kill()
+            proc.join()
+        self.processes, self._conns = [], []
 
 
-#: What forked workers render (set just before the fork; workers inherit it).
-_FORK_SPECS = None
+#: The message that ends a worker (a pickled job never equals it: a pickle starts with byte 0x80).
+_EXIT = b"exit"
 
 
-def _worker_init(parent: int) -> None:
+def _worker_main(conn, parent: int) -> None:
+    """A figure worker: import matplotlib, then render the figures it is sent, one job at a time."""
+    import pickle
+    import signal
+
+    _die_with(parent)
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops it (FigureWorkers.render)
+    plt = _plt()
+    import mpl_toolkits.mplot3d  # noqa: F401  (path3d's projection; imported here, off the critical path)
+
+    try:
+        while True:
+            try:
+                job = conn.recv_bytes()
+            except EOFError:
+                return
+            if job == _EXIT:
+                return
+            run, folder, fmt = pickle.loads(job)
+            specs = figure_specs(run)
+            while (index := conn.recv()) is not None:
+                stem, build = specs[index]
+                try:
+                    conn.send((True, str(_render(plt, stem, build, folder, fmt))))
+                except Exception as exc:  # noqa: BLE001 (sent to the parent, raised there)
+                    try:
+                        conn.send((False, exc))
+                    except Exception:  # noqa: BLE001 (an exception that does not pickle)
+                        conn.send((False, RuntimeError(f"figure {stem}: {exc!r}")))
+    finally:
+        conn.close()
+
+
+def _die_with(parent: int) -> None:
     """A figure worker dies with its parent (Linux ``PR_SET_PDEATHSIG``): a killed run leaves no
     worker writing into its folder or holding its output lock."""
     if not sys.platform.startswith("linux"):
@@ -202,12 +320,6 @@ def _jobs(n_figures: int) -> int:
     if "fork" not in multiprocessing.get_all_start_methods():
         return 1
     return max(1, min(n_figures, os.cpu_count() or 1))
-
-
-def _render_forked(index: int) -> Path:
-    specs, folder, fmt = _FORK_SPECS
-    stem, build = specs[index]
-    return _render(_plt(), stem, build, folder, fmt)
 
 
 def _render(plt, stem: str, build, folder: Path, fmt: str) -> Path:
