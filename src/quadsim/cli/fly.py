@@ -59,7 +59,7 @@ def fly_command(args) -> int:
     out = Path(args.out) if args.out else default_folder(scenario.name, Path(args.scenario).stem)
     try:
         # figure workers forked first (before the lock and any thread): they import matplotlib
-        # while this process compiles and simulates; they stop (are killed on an error) at the end
+        # while this process compiles and simulates; on an error they are killed at the end
         with start_figure_workers() if not args.no_figures else FigureWorkers(0) as workers:
             # the folder is a transaction: staged beside OUT, committed after the last file; the
             # lock is taken before the run, so a second writer of OUT is refused at once
@@ -72,6 +72,7 @@ def fly_command(args) -> int:
                 write_result_files(result, stage)
                 if not args.no_figures:
                     write_figures(result, stage / "figures", fmt=args.figures, workers=workers)
+                workers.close()  # inside the transaction: after the commit nothing is left to interrupt
                 if args.report:
                     from quadsim.viz.report import REPORT_NAME, report_html
 

@@ -173,10 +173,14 @@ def start_figure_workers(n_figures: int = 6) -> FigureWorkers:
 class FigureWorkers:
     """Forked processes that render figures (matplotlib is single-threaded, figures independent).
 
-    Each worker dies with its parent (``PR_SET_PDEATHSIG``), ignores Ctrl-C (the parent stops
-    it: an interrupted or failed :meth:`render` kills every worker before it returns, so no worker
-    writes into a folder after that, e.g. a staging folder being rolled back) and holds no lock
-    taken after the fork. Workers are forked before any thread of the caller's run exists.
+    One process is forked from the caller; it imports matplotlib (once, while the caller goes
+    on) and then forks the other workers from itself, so they start with matplotlib imported.
+    Every worker dies with its parent (``PR_SET_PDEATHSIG``; the first with the caller, the
+    others with the first), ignores Ctrl-C (the caller stops them: an interrupted or failed
+    :meth:`render` kills them and waits until none is left before it returns, so no worker writes
+    into a folder after that, e.g. a staging folder being rolled back) and holds no lock taken by
+    the caller after the fork. Where the death signal does not exist (not Linux) there is one
+    worker.
     """
 
     def __init__(self, jobs: int) -> None:
@@ -186,19 +190,22 @@ class FigureWorkers:
             return
         import multiprocessing
 
+        if not sys.platform.startswith("linux"):
+            jobs = 1
         ctx = multiprocessing.get_context("fork")
-        parent = os.getpid()
+        pipes = [ctx.Pipe() for _ in range(jobs)]
+        self._conns = [here for here, _ in pipes]
+        ends = [there for _, there in pipes]
         try:
-            for _ in range(jobs):
-                here, there = ctx.Pipe()
-                proc = ctx.Process(target=_worker_main, args=(there, parent), daemon=True)
-                proc.start()
-                there.close()
-                self.processes.append(proc)
-                self._conns.append(here)
+            proc = ctx.Process(target=_first_worker, args=(ends, os.getpid()), daemon=True)
+            proc.start()
+            self.processes.append(proc)
         except BaseException:
             self.close(kill=True)
             raise
+        finally:
+            for end in ends:
+                end.close()
 
     def __enter__(self) -> FigureWorkers:
         return self
@@ -237,24 +244,33 @@ class FigureWorkers:
                         conn.send(busy[conn])
             for conn in self._conns:
                 conn.send(None)  # this job is done
+        except (BrokenPipeError, ConnectionResetError):
+            self.close(kill=True)
+            raise RuntimeError("a figure worker process died") from None
         except BaseException:  # Ctrl-C or a failed figure: stop now, render nothing more
             self.close(kill=True)
             raise
         return paths
 
     def close(self, kill: bool = False) -> None:
-        """Stop the workers (``kill``: at once, SIGKILL) and wait for them."""
+        """Stop the workers (``kill``: at once, SIGKILL) and wait until every one has gone."""
         for conn in self._conns:
             if not kill:
                 try:
                     conn.send_bytes(_EXIT)
                 except OSError:
                     kill = True
-            conn.close()
         for proc in self.processes:
             if kill:
-                proc.kill()
+                proc.kill()  # the others get SIGKILL from their death signal
             proc.join()
+        for conn in self._conns:  # end of file: the last process holding the other end has exited
+            try:
+                while True:
+                    conn.recv_bytes()
+            except (EOFError, OSError):
+                pass
+            conn.close()
         self.processes, self._conns = [], []
 
 
@@ -262,15 +278,43 @@ class FigureWorkers:
 _EXIT = b"exit"
 
 
-def _worker_main(conn, parent: int) -> None:
-    """A figure worker: import matplotlib, then render the figures it is sent, one job at a time."""
-    import pickle
+def _first_worker(ends: list, parent: int) -> None:
+    """The first figure worker: import matplotlib, fork the other workers, serve ``ends[0]``."""
     import signal
 
     _die_with(parent)
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent stops it (FigureWorkers.render)
     plt = _plt()
     import mpl_toolkits.mplot3d  # noqa: F401  (path3d's projection; imported here, off the critical path)
+
+    me = os.getpid()
+    children = []
+    for k in range(1, len(ends)):
+        pid = os.fork()
+        if pid == 0:  # another worker, matplotlib already imported
+            code = 1
+            try:
+                _die_with(me)
+                for j, end in enumerate(ends):
+                    if j != k:
+                        end.close()
+                _serve(ends[k], plt)
+                code = 0
+            finally:
+                os._exit(code)
+        children.append(pid)
+    for end in ends[1:]:
+        end.close()
+    try:
+        _serve(ends[0], plt)
+    finally:
+        for pid in children:
+            os.waitpid(pid, 0)
+
+
+def _serve(conn, plt) -> None:
+    """Render the figures sent on ``conn``, one job (run, folder, format) at a time, until told to exit."""
+    import pickle
 
     try:
         while True:
