@@ -203,21 +203,30 @@ def test_files_follow_the_umask(tmp_path):
     assert {k for k, m in modes.items() if (m != 0o755 if Path(out, k).is_dir() else m != 0o644)} == set(), modes
 
 
-@pytest.mark.parametrize("name", ["../x", "ABS", "x" * 20000 + "\\u0007"], ids=["parent", "absolute", "long"])
+@pytest.mark.parametrize("name", ["../x", "ABS", "x" * 79 + "\\u0007"], ids=["parent", "absolute", "long"])
 def test_a_scenario_name_never_leads_the_output_outside_out(tmp_path, name):
     work = tmp_path / "work"
     work.mkdir()
     name = str(tmp_path / "abs") if name == "ABS" else name
     (work / "s.toml").write_text(f'name = "{name}"\n[vehicle]\npreset = "os4"\n[input]\nhover = true\n'
                                  '[simulation]\nduration = 0.5\n')
-    proc = _fly(["s.toml", "-q"] + (["--report"] if len(name) > 100 else []), cwd=work)  # a 20 000-character
-    # name once hung the figure step
+    proc = _fly(["s.toml", "-q"] + (["--report"] if len(name) > 60 else []), cwd=work)  # the longest name
+    # allowed (80 characters) with a control character: file name capped at 64, titles shortened
     assert proc.returncode == 0, proc.stderr
     assert sorted(os.listdir(tmp_path)) == ["work"]
     assert sorted(os.listdir(work)) == ["out", "s.toml"]
     (folder,) = (work / "out").iterdir()
     assert len(folder.name) <= 64 and not folder.name.startswith(".")
     assert (folder / "summary.json").is_file() and (folder / "figures" / "position.png").is_file()
+
+
+def test_a_huge_scenario_name_is_refused_in_one_line(tmp_path):
+    """A 20 000-character name once hung the figure step: it is refused before anything runs."""
+    (tmp_path / "s.toml").write_text(f'name = "{"x" * 20000}"\n[vehicle]\npreset = "os4"\n[input]\nhover = true\n')
+    proc = _fly(["s.toml", "-q"], cwd=tmp_path)
+    assert proc.returncode == 2 and "Traceback" not in proc.stderr
+    assert proc.stderr.count("\n") == 1 and "name" in proc.stderr and "80 characters" in proc.stderr
+    assert sorted(os.listdir(tmp_path)) == ["s.toml"]
 
 
 SWEEP = ('base = "medke-6"\nn_runs = 2\n[[vary]]\nkey = "vehicle.mass"\ndistribution = "uniform"\n'
