@@ -121,7 +121,10 @@ def test_a_run_killed_while_writing_leaves_the_previous_result_byte_identical(tm
         if proc.returncode == 0:  # the signal came during the commit: deferred, the run is complete
             _consistent(out)
             continue
-        assert _snapshot(out) == before, where
+        if _snapshot(out) != before:  # the signal came after the commit (while exiting): the new run, whole
+            assert _consistent(out)["scenario"]["simulation"]["duration"] == 60, where
+            assert _litter(out) == [] or sig == signal.SIGKILL, where
+            continue
         stopped += 1
         if sig == signal.SIGKILL:
             assert proc.returncode == -signal.SIGKILL
