@@ -101,14 +101,14 @@ def test_a_run_killed_while_writing_leaves_the_previous_result_byte_identical(tm
     assert _fly(["medke-6", "-o", str(out), "-q"]).returncode == 0
     rng = random.Random()
     stopped = 0  # attempts the signal really cut short
-    for attempt in range(3):
+    for attempt in range(4):
         before = _snapshot(out)
         proc = subprocess.Popen(QUADSIM + ["fly", *LONG, "-o", str(out), "-q"], stdout=subprocess.PIPE,
                                 stderr=subprocess.PIPE, text=True)
         deadline = time.monotonic() + TIMEOUT_S
         while proc.poll() is None and not _writing(out, before) and time.monotonic() < deadline:
             time.sleep(0.02)
-        delay = rng.uniform(0.0, 2.5)
+        delay = rng.uniform(0.0, 0.6)  # the write step (25 MB of CSV, Parquet, six figures) takes about 1-3 s
         time.sleep(delay)
         where = f"{sig.name} {delay:.2f} s into the write step, attempt {attempt}"
         if proc.poll() is not None:  # finished first: that result is committed, whole
