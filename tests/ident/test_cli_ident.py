@@ -75,3 +75,24 @@ def test_identify_with_holdout_then_validate(tmp_path, capsys):
     v = json.loads((tmp_path / "val" / "validation.json").read_text())
     assert v["flights"] == ["jana03"] and v["windows"] > 0
     assert set(v["summary"]) == {"model", "model_trimmed", "constant_velocity", "dead_reckoning"}
+
+
+def test_identify_output_is_one_transaction(synthetic_flights, tmp_path, capsys):
+    """A reused -o keeps no file of the previous run; a folder holding other files is refused, unchanged."""
+    from quadsim.flightlog import write_csv
+
+    logs = [str(write_csv(f, tmp_path / f"{f.name}.csv")) for f in synthetic_flights[:2]]
+    out = tmp_path / "id"
+    out.mkdir()
+    (out / "validation.md").write_text("from an earlier run with --holdout")  # a file identify writes
+    assert _run(["identify", *logs, "--mass", "0.0347", "-o", str(out), "--no-figures"]) == 0
+    assert sorted(p.name for p in out.iterdir()) == ["identified.json", "report.md", "vehicle.toml"]
+    mine = tmp_path / "mine"
+    mine.mkdir()
+    (mine / "notes.txt").write_text("keep me")
+    capsys.readouterr()
+    assert _run(["identify", *logs, "--mass", "0.0347", "-o", str(mine), "--no-figures"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert len(err.splitlines()) == 1 and "notes.txt" in err
+    assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
+    assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []  # no staging left

@@ -9,6 +9,11 @@ from pathlib import Path
 
 from quadsim.cli import EXIT_OK, fail as _error
 
+#: What ``quadsim identify -o OUT`` and ``quadsim validate -o OUT`` write (an existing OUT may hold
+#: nothing else: the folder is replaced as one transaction, quadsim.io.outdir).
+IDENTIFY_FILES = ("vehicle.toml", "identified.json", "report.md", "validation.json", "validation.md", "*.png")
+VALIDATE_FILES = ("validation.json", "validation.md", "validation_*.png")
+
 
 def register(subparsers) -> None:
     """Add the ``identify`` and ``validate`` subcommands."""
@@ -86,21 +91,27 @@ def identify_command(args) -> int:
     except (ValueError, OSError) as exc:
         return _error(str(exc))
     wall = time.perf_counter() - start
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        return _error(f"-o: {out} exists and is not a folder")
-    paths = write_vehicle(iv, out)
-    vr = None
-    if held:
-        from quadsim.ident.validate import validate
+    from quadsim.io.outdir import OutputError, staged_output
 
-        vr = validate(held, iv)
-        vr.save(out, figures=not args.no_figures)
-    if not args.no_figures:
-        fit_figures(iv, train, out)
-    (out / "report.md").write_text(identification_report(iv, vr))
-    print(f"identified from {', '.join(iv.flights)} in {wall:.2f} s -> {paths['vehicle']}, {paths['json']}, "
-          f"{out / 'report.md'}")
+    out = Path(args.out)
+    vr = None
+    try:
+        with staged_output(out, owns=IDENTIFY_FILES) as stage:  # previous OUT kept on any failure
+            write_vehicle(iv, stage)
+            if held:
+                from quadsim.ident.validate import validate
+
+                vr = validate(held, iv)
+                vr.save(stage, figures=not args.no_figures)
+            if not args.no_figures:
+                fit_figures(iv, train, stage)
+            (stage / "report.md").write_text(identification_report(iv, vr))
+    except OutputError as exc:
+        return _error(exc)
+    except OSError as exc:
+        return _error(f"-o: cannot write {out}: {exc.strerror or exc} (nothing written; {out} left as it was)")
+    print(f"identified from {', '.join(iv.flights)} in {wall:.2f} s -> {out / 'vehicle.toml'}, "
+          f"{out / 'identified.json'}, {out / 'report.md'}")
     for k, e in iv.values.items():
         print(f"  {k:20s} {e.value:12.5g} +- {e.sigma:.2g} {e.unit}")
     if not iv.diagnostics["physical_checks"]["all_ok"]:
@@ -142,8 +153,16 @@ def validate_command(args) -> int:
         return _error(f"--vehicle: {exc}")
     except ValueError as exc:
         return _error(str(exc))
+    from quadsim.io.outdir import OutputError, staged_output
+
     out = Path(args.out) if args.out else Path("out") / "validate"
-    paths = vr.save(out, figures=not args.no_figures)
+    try:
+        with staged_output(out, owns=VALIDATE_FILES) as stage:  # previous OUT kept on any failure
+            vr.save(stage, figures=not args.no_figures)
+    except OutputError as exc:
+        return _error(exc)
+    except OSError as exc:
+        return _error(f"-o: cannot write {out}: {exc.strerror or exc} (nothing written; {out} left as it was)")
     print(vr.table())
-    print(f"-> {paths['json']}, {paths['table']}")
+    print(f"-> {out / 'validation.json'}, {out / 'validation.md'}")
     return EXIT_OK
