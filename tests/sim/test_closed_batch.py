@@ -35,3 +35,20 @@ def test_closed_batch_refuses_mixed_controllers():
     b = quadsim.load_scenario("tilt60-geometric")
     with pytest.raises(quadsim.ScenarioError, match=r"scenarios\[1\]"):
         simulate_closed_batch([a, b])
+
+
+def test_closed_batch_row_leaving_the_envelope_is_diverged_like_its_single_run():
+    # GIVEN a hovering Crazyflie beside one whose rotor 1 gives 5 % of its thrust (the controller
+    # does not know): the second runs away and completes its grid far from the reference
+    base = ['vehicle.preset="crazyflie2"', "initial.position=[0.0, 0.0, -1.0]", 'controller.type="geometric"',
+            'reference.type="setpoint"', "reference.position=[0.0, 0.0, -1.0]", "simulation.duration=6.0"]
+    good = quadsim.load_scenario("hover-geometric" if "hover-geometric" in quadsim.builtin_names() else "tilt60-geometric",
+                                 base)
+    weak = quadsim.load_scenario("hover-geometric" if "hover-geometric" in quadsim.builtin_names() else "tilt60-geometric",
+                                 [*base, "actuators.efficiency=[0.05, 1.0, 1.0, 1.0]"])
+    # WHEN flown as one batch
+    batch = simulate_closed_batch([good, weak])
+    # THEN each row has its single run's status: completed, and diverged (the envelope check)
+    singles = [quadsim.simulate(s) for s in (good, weak)]
+    assert [s.status.label for s in singles] == ["completed", "diverged"]
+    assert list(batch.status) == [int(s.status) for s in singles]

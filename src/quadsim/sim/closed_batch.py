@@ -6,6 +6,10 @@ single closed-loop run, so a batch of N gives the same numbers as N single runs 
 batch keeps the final state and the tracking figures of each vehicle (RMS and max position error,
 max tilt) computed from its log, which lives only while that vehicle flies: memory per vehicle
 is its inputs and outputs, not its trajectory.
+
+A vehicle that completes its run but leaves the envelope of a single run (:func:`quadsim.sim.fly.envelope_reason`:
+position error above ``ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR`` x the reference's extent) ends
+``DIVERGED`` here too, so a batch row has the status its single run has.
 """
 
 from __future__ import annotations
@@ -21,14 +25,18 @@ from numba import njit, prange
 from quadsim.control.allocation import AllocationInputs
 from quadsim.control.base import controller_arrays, controller_row
 from quadsim.integrate.rk import kernel_stages
+from quadsim.integrate.status import RunStatus
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.model.plant import plant_arrays, plant_row
 from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, QUAT_CODE
 from quadsim.sim.closedloop import ClosedLoopLog, MocapFeed, Timing, fly_closed_kernel
 from quadsim.sim.columns import trajectory_table
+from quadsim.sim.fly import ENVELOPE_ERROR_MIN, ENVELOPE_EXTENT_FACTOR
 from quadsim.sim.result import column_names
 from quadsim.sim.setup import Setup
 from quadsim.traj.reference import reference_arrays, reference_row
+
+_COMPLETED, _DIVERGED = int(RunStatus.COMPLETED), int(RunStatus.DIVERGED)
 
 #: Per-vehicle figures of :func:`fly_closed_batch`, in column order of ``FIG``.
 BATCH_METRICS = ("rms_position_error", "max_position_error", "max_tilt_deg")
@@ -41,7 +49,8 @@ class BatchOutputs(NamedTuple):
     OMF: np.ndarray  # (N, n_rot) last rotor speeds [rad/s]
     status: np.ndarray  # (N,) RunStatus codes
     last: np.ndarray  # (N,) last valid rows
-    FIG: np.ndarray  # (N, 3) BATCH_METRICS: RMS and max position error [m], max tilt [deg]
+    FIG: np.ndarray  # (N, 4) BATCH_METRICS (RMS and max position error [m], max tilt [deg]), then the
+    #                  single run's envelope bound on the position error [m]
 
 
 @njit(cache=True, parallel=True)
@@ -77,11 +86,16 @@ def fly_closed_batch(plants, X0, timing, ctrls, refs, allocs, out) -> None:
         sq = 0.0
         emax = 0.0
         tilt = 0.0
+        extent = 0.0  # max_t |p_ref(t) - p(0)| [m], for the envelope bound
         for r in range(l + 1):
             e2 = 0.0
+            x2 = 0.0
             for k in range(3):
                 d = X[r, I_P + k] - REF[r, k]
                 e2 += d * d
+                d = REF[r, k] - X[0, I_P + k]
+                x2 += d * d
+            extent = max(extent, math.sqrt(x2))
             sq += e2
             emax = max(emax, math.sqrt(e2))
             if plants.model == QUAT_CODE:  # tilt from the quaternion: R33 = q0^2 - q1^2 - q2^2 + q3^2
@@ -92,6 +106,7 @@ def fly_closed_batch(plants, X0, timing, ctrls, refs, allocs, out) -> None:
         FIG[i, 0] = math.sqrt(sq / (l + 1))
         FIG[i, 1] = emax
         FIG[i, 2] = tilt
+        FIG[i, 3] = ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR * extent  # quadsim.sim.fly.envelope_reason
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -129,17 +144,20 @@ def pack_setups(setups: Sequence[Setup]) -> dict[str, np.ndarray]:
 
 
 def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: str = "rk4"):
-    """Run :func:`fly_closed_batch` on packed arrays; returns (XF, OMF, status, last, FIG)."""
+    """Run :func:`fly_closed_batch` on packed arrays; returns its :class:`BatchOutputs`, with the status
+    of a completed vehicle whose largest position error is beyond its envelope bound set to DIVERGED
+    (as :func:`quadsim.sim.fly.fly` does for a single run)."""
     model, ctrl_kind, ref_kind, alloc, n_sub = arrays["kinds"]
     n, nx = arrays["X0"].shape
     n_rot = arrays["PALLOC"].shape[1]
     out = BatchOutputs(np.empty((n, nx)), np.empty((n, n_rot)), np.empty(n, dtype=np.int64),
-                       np.empty(n, dtype=np.int64), np.empty((n, len(BATCH_METRICS))))
+                       np.empty(n, dtype=np.int64), np.empty((n, len(BATCH_METRICS) + 1)))
     fly_closed_batch(plant_arrays(model, arrays["PV"], arrays["MIX"]), arrays["X0"],
                      Timing(kernel_stages(FIXED_STEP[integrator]), t_grid, n_sub),
                      controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"]),
                      reference_arrays(ref_kind, arrays["REFP"]),
                      AllocationInputs(alloc, arrays["PALLOC"], arrays["W2MIN"], arrays["W2MAX"]), out)
+    out.status[(out.status == _COMPLETED) & (out.FIG[:, 1] > out.FIG[:, 3])] = _DIVERGED
     return out
 
 
