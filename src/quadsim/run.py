@@ -18,6 +18,7 @@ from quadsim.io.errors import ScenarioError
 from quadsim.io.scenario import Scenario, load_scenario
 from quadsim.sim.batch import BatchResult, fly_batch
 from quadsim.sim.closed_batch import ClosedBatchResult, fly_closed_setups
+from quadsim.sim.compiling import compile_notices
 from quadsim.sim.fly import fly
 from quadsim.sim.result import SimResult
 
@@ -25,7 +26,8 @@ __all__ = ["simulate", "simulate_batch", "simulate_closed_batch"]
 
 
 def simulate(scenario: Scenario | str | Path | dict[str, Any], progress: Callable[[float], None] | None = None,
-             controller=None, overrides: Sequence[str] = (), folder: Path | None = None) -> SimResult:
+             controller=None, overrides: Sequence[str] = (), folder: Path | None = None,
+             compiling: Callable[[bool], None] | None = None) -> SimResult:
     """Simulate a scenario: open loop (``[input]``) or closed loop (``[controller]``, ``[reference]``).
 
     Parameters
@@ -33,7 +35,8 @@ def simulate(scenario: Scenario | str | Path | dict[str, Any], progress: Callabl
     scenario : Scenario, str, Path or dict
         A validated :class:`Scenario`, a TOML path, a built-in name, or raw scenario data.
     progress : callable, optional
-        Called with the simulated time [s] as the run advances.
+        Called with the simulated time [s] as the run advances, open or closed loop; a completed
+        run's last call is the duration.
     controller : Controller, optional
         A Python controller (:class:`quadsim.control.Controller`) flown instead of the scenario's
         built-in one (closed-loop scenarios; the papers' plant; slower than the compiled loop).
@@ -41,6 +44,12 @@ def simulate(scenario: Scenario | str | Path | dict[str, Any], progress: Callabl
         ``key.path=value`` overrides (not with a Scenario, which is already resolved).
     folder : Path, optional
         Folder for relative CSV reference paths (default: the scenario file's folder).
+    compiling : callable, optional
+        Called with ``True`` when Numba starts compiling kernels this run needs and with ``False``
+        when it is done ("compiling, once": a first run on an empty cache; the kernels are cached
+        on disk for later runs); never called when everything comes from the cache. Reported from
+        Numba's compile events (:func:`quadsim.sim.compiling.compile_notices`), so the times spent
+        compiling and simulating can be told apart.
 
     Returns
     -------
@@ -60,10 +69,11 @@ def simulate(scenario: Scenario | str | Path | dict[str, Any], progress: Callabl
             raise ValueError("overrides apply to a scenario source, not to a loaded Scenario")
     else:
         scenario = load_scenario(scenario, list(overrides))
-    setup = assemble(scenario, folder)
-    if controller is not None:
-        setup = with_user_controller(setup, controller)
-    return fly(setup, progress, controller)
+    with compile_notices(compiling):
+        setup = assemble(scenario, folder)
+        if controller is not None:
+            setup = with_user_controller(setup, controller)
+    return fly(setup, progress, controller, compiling)
 
 
 def _same(scenarios: Sequence[Scenario], keys: tuple[str, ...]) -> None:

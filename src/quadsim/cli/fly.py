@@ -26,20 +26,40 @@ def register(subparsers) -> None:
     subparsers.add_parser("examples", help="list the built-in scenarios").set_defaults(handler=examples_command)
 
 
+#: What the bar says while Numba compiles the run's kernels (a first run on an empty cache).
+COMPILING = "compiling the flight kernels (once; cached for later runs)"
+SIMULATING = "simulating"
+
+
 def _progress_bar(duration: float, quiet: bool):
+    """``(update(t), compiling(active), close())`` of the run's bar on stderr (all no-ops with ``quiet``).
+
+    The bar appears once the run has taken a second, or at once while Numba compiles, saying so.
+    """
     if quiet:
-        return None, lambda: None
+        return None, None, lambda: None
     from tqdm import tqdm
 
-    bar = tqdm(total=duration, unit="s", unit_scale=False, desc="simulating", file=sys.stderr, delay=1.0,
+    bar = tqdm(total=duration, unit="s", unit_scale=False, desc=SIMULATING, file=sys.stderr, delay=1.0,
                bar_format="{desc}: {percentage:3.0f}%|{bar}| {n:.3g}/{total:.3g} s sim [{elapsed}<{remaining}]")
+
+    notice = [False]  # the compile notice is what the bar shows now
 
     def update(t: float) -> None:
         step = min(t, duration) - bar.n
         if step > 0:
+            notice[0] = False
             bar.update(step)
 
-    return update, bar.close
+    def compiling(active: bool) -> None:
+        # shown at once, whatever the bar's delay, and once for a series of compilations (no
+        # redraw per kernel); "simulating" comes back with the next update of the bar
+        bar.set_description_str(COMPILING if active else SIMULATING, refresh=False)
+        if active and not notice[0]:
+            notice[0] = True
+            bar.refresh()
+
+    return update, compiling, bar.close
 
 
 def fly_command(args) -> int:
@@ -64,9 +84,9 @@ def fly_command(args) -> int:
             # the folder is a transaction: staged beside OUT, committed after the last file; the
             # lock is taken before the run, so a second writer of OUT is refused at once
             with staged_output(out) as stage:
-                update, close = _progress_bar(scenario.simulation.duration, args.quiet)
+                update, compiling, close = _progress_bar(scenario.simulation.duration, args.quiet)
                 try:
-                    result = simulate(scenario, progress=update)
+                    result = simulate(scenario, progress=update, compiling=compiling)
                 finally:
                     close()
                 write_result_files(result, stage)

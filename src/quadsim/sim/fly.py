@@ -29,6 +29,7 @@ from quadsim.model.inputs import rotor_speeds_at
 from quadsim.model.state import P_W, state_size
 from quadsim.sim.closedloop import run_setup_commands
 from quadsim.sim.columns import trajectory_table
+from quadsim.sim.compiling import compile_notices
 from quadsim.sim.events import run_events
 from quadsim.sim.metrics import REF_COLUMNS, evaluate
 from quadsim.sim.openloop import simulate_open_loop
@@ -61,7 +62,8 @@ def envelope_reason(t: np.ndarray, p_W: np.ndarray, p_ref_W: np.ndarray) -> str:
             f"(bound {bound:.4g} m = {ENVELOPE_ERROR_MIN:g} m + {ENVELOPE_EXTENT_FACTOR:g} x the reference's extent)")
 
 
-def fly(setup: Setup, progress: Callable[[float], None] | None = None, controller=None) -> SimResult:
+def fly(setup: Setup, progress: Callable[[float], None] | None = None, controller=None,
+        compiling: Callable[[bool], None] | None = None) -> SimResult:
     """Fly ``setup`` and return its result (in the setup's frame).
 
     Parameters
@@ -69,11 +71,22 @@ def fly(setup: Setup, progress: Callable[[float], None] | None = None, controlle
     setup : Setup
         From :func:`quadsim.assemble.assemble`.
     progress : callable, optional
-        Called with the simulated time [s] as the run advances (open loop).
+        Called with the simulated time [s] as the run advances, open or closed loop (the compiled
+        loops every :data:`~quadsim.sim.openloop.CHUNK_STEPS` steps, a Python controller's every
+        :data:`~quadsim.sim.closedloop.PYTHON_CHUNK_ROWS`); a completed run's last call is the duration.
     controller : Controller, optional
         A Python controller flown instead of the setup's built-in one (closed loop only; see
         :func:`quadsim.assemble.with_user_controller` for the setup it needs).
+    compiling : callable, optional
+        Called with ``True`` when Numba starts compiling what the run needs (a first run on an empty
+        cache) and ``False`` when it is done (:func:`quadsim.sim.compiling.compile_notices`); not
+        called when every kernel comes from the cache.
     """
+    with compile_notices(compiling):
+        return _fly(setup, progress, controller)
+
+
+def _fly(setup: Setup, progress: Callable[[float], None] | None, controller) -> SimResult:
     start = time.perf_counter()
     if setup.control is None:
         status, X, reason = simulate_open_loop(setup.plant, setup.x0, setup.model, setup.command, setup.t_grid,
@@ -87,7 +100,7 @@ def fly(setup: Setup, progress: Callable[[float], None] | None = None, controlle
             omega = rotor_speeds_at(setup.command, setup.plant.rotors.k_F, t)
         cmd = (setup.command.times, setup.command.values, int(setup.command.kind))
         return make_result(setup, status, reason, X, omega, wall, lambda i: cmd)
-    status, last, X, REF, OMEGA, SAT, WCMD = run_setup_commands(setup, setup.integrator, controller)
+    status, last, X, REF, OMEGA, SAT, WCMD = run_setup_commands(setup, setup.integrator, controller, progress)
     wall = time.perf_counter() - start
     k = last + 1
     t_stop = float(setup.t_grid[min(k, len(setup.t_grid) - 1)])

@@ -73,8 +73,9 @@ def simulate_open_loop(
 
 
 def run_in_chunks(run_chunk: Callable[[int, int], tuple[int, int]], X: np.ndarray, t_grid: np.ndarray,
-                  progress: Callable[[float], None] | None) -> tuple[RunStatus, np.ndarray, str]:
-    """Drive a compiled fixed-step loop :data:`CHUNK_STEPS` rows at a time (progress between chunks).
+                  progress: Callable[[float], None] | None,
+                  chunk_steps: int = CHUNK_STEPS) -> tuple[RunStatus, np.ndarray, str]:
+    """Drive a compiled fixed-step loop ``chunk_steps`` rows at a time (progress between chunks).
 
     ``run_chunk(i, stop)`` advances rows ``i`` -> ``stop`` of ``X`` and returns (status code, last
     valid row). Returns (status, the valid rows of ``X``, reason).
@@ -82,7 +83,7 @@ def run_in_chunks(run_chunk: Callable[[int, int], tuple[int, int]], X: np.ndarra
     n = len(t_grid) - 1
     i = 0
     while i < n:
-        stop = min(i + CHUNK_STEPS, n)
+        stop = min(i + chunk_steps, n)
         code, last = run_chunk(i, stop)
         status = RunStatus(code)
         if status is not RunStatus.COMPLETED:
