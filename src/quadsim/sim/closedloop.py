@@ -18,8 +18,8 @@ numbers to the bit as one call over the whole grid (:func:`fly_closed_kernel`, t
 Inputs are named tuples defined beside their layouts: :class:`~quadsim.model.plant.Plant`,
 :class:`~quadsim.control.base.ControllerInputs`, :class:`~quadsim.traj.reference.ReferenceInputs`,
 :class:`~quadsim.control.allocation.AllocationInputs`, and here :class:`Timing`,
-:class:`MocapFeed`, :class:`ClosedLoopLog`, :class:`LoopCarry`. A batch kernel builds them per vehicle from stacked
-arrays and calls the same kernel.
+:class:`MocapFeed`, :class:`ClosedLoopLog`, :class:`LoopCarry`. A batch kernel builds them per
+vehicle from stacked arrays and calls the same kernel.
 """
 
 from __future__ import annotations
