@@ -51,8 +51,9 @@ from quadsim.traj.reference import reference_at, reference_inputs
 
 _COMPLETED = int(RunStatus.COMPLETED)
 _SPEED_ROWS = int(InputKind.ROTOR_SPEED)
-#: Rows of the Python-controller loop between two progress reports (it is ~100x slower per row).
-PYTHON_CHUNK_ROWS = 1_000
+#: Rows of the Python-controller loop between two progress reports (about 0.1 s: 16 us per row
+#: measured with a built-in controller's Python step, against about 1 us in the compiled loop).
+PYTHON_CHUNK_ROWS = 5_000
 #: Allocation scheme codes (:class:`~quadsim.control.allocation.AllocScheme`).
 ALLOC_PRIORITIZED, ALLOC_CLIP = int(AllocScheme.PRIORITIZED), int(AllocScheme.CLIP)
 
