@@ -91,3 +91,23 @@ def test_set_override_changes_the_run(tmp_path):
     assert proc.returncode == 0, proc.stderr
     s = json.loads((out / "summary.json").read_text())
     assert s["final_state"]["z"] == pytest.approx(-50.0 + 0.5, abs=1e-12)  # z0 + g t^2 / 2 with g = 1
+
+
+def test_writing_reports_progress_and_sliced_csv_is_the_same_text(tmp_path, monkeypatch):
+    # GIVEN a run of 1001 rows, and trajectory.csv written in one slice
+    from quadsim.io import results as result_files
+
+    result = quadsim.simulate("medke-6", overrides=["simulation.duration=1.0"])
+    whole = tmp_path / "whole"
+    whole.mkdir()
+    result_files.write_result_files(result, whole)
+    # WHEN written again in slices of 64 rows, with a progress callback
+    monkeypatch.setattr(result_files, "CSV_CHUNK_ROWS", 64)
+    sliced = tmp_path / "sliced"
+    sliced.mkdir()
+    seen: list[float] = []
+    result_files.write_result_files(result, sliced, progress=seen.append)
+    # THEN the CSV text is byte-identical, and progress rose once per slice and ended at 1
+    assert (sliced / "trajectory.csv").read_bytes() == (whole / "trajectory.csv").read_bytes()
+    assert seen == sorted(seen) and seen[-1] == 1.0 and 0.0 < seen[0] < seen[-1]
+    assert len([f for f in seen if f <= result_files.WRITE_SHARES["csv"]]) == -(-1001 // 64)

@@ -62,6 +62,23 @@ def _progress_bar(duration: float, quiet: bool):
     return update, compiling, bar.close
 
 
+def _writing_bar(quiet: bool):
+    """``(update(fraction), close())`` of the bar of the result files' writing (shown after 1 s)."""
+    if quiet:
+        return None, lambda: None
+    from tqdm import tqdm
+
+    bar = tqdm(total=1.0, desc="writing the result files", file=sys.stderr, delay=1.0,
+               bar_format="{desc}: {percentage:3.0f}%|{bar}| [{elapsed}<{remaining}]")
+
+    def update(fraction: float) -> None:
+        step = min(fraction, 1.0) - bar.n
+        if step > 0:
+            bar.update(step)
+
+    return update, bar.close
+
+
 def fly_command(args) -> int:
     """``quadsim fly SCENARIO [-o OUT] [--set K=V ...] [--no-figures] [-q] [--report] [--figures FMT]``."""
     from quadsim.io.errors import ScenarioError
@@ -89,7 +106,11 @@ def fly_command(args) -> int:
                     result = simulate(scenario, progress=update, compiling=compiling)
                 finally:
                     close()
-                write_result_files(result, stage)
+                update, close = _writing_bar(args.quiet)
+                try:
+                    write_result_files(result, stage, progress=update)
+                finally:
+                    close()
                 if not args.no_figures:
                     write_figures(result, stage / "figures", fmt=args.figures, workers=workers)
                 workers.close()  # inside the transaction: after the commit nothing is left to interrupt

@@ -17,6 +17,7 @@ from __future__ import annotations
 import json
 import math
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -62,16 +63,29 @@ def _arrow_table(result: SimResult):
     return pa.Table.from_arrays(arrays, schema=pa.schema(fields, metadata=meta))
 
 
-def write_csv(result: SimResult, path: Path, table=None) -> None:
-    """Trajectory as CSV: a header row of column names, then shortest round-trip float64 values."""
+#: Rows of trajectory.csv formatted per call: a long run's file is written in slices (progress
+#: between them); the text is the same as one call's.
+CSV_CHUNK_ROWS = 100_000
+
+
+def write_csv(result: SimResult, path: Path, table=None, progress: Callable[[int], None] | None = None) -> None:
+    """Trajectory as CSV: a header row of column names, then shortest round-trip float64 values.
+
+    ``progress(rows)``, if given, is called with the number of rows written so far.
+    """
     import pyarrow.csv as pcsv
 
     table = _arrow_table(result) if table is None else table
+    options = pcsv.WriteOptions(include_header=False, quoting_style="none")
 
     def write(tmp: Path) -> None:
         with open(tmp, "wb") as f:
             f.write((",".join(result.columns) + "\n").encode())
-            pcsv.write_csv(table, f, pcsv.WriteOptions(include_header=False, quoting_style="none"))
+            for start in range(0, table.num_rows, CSV_CHUNK_ROWS):
+                part = table.slice(start, CSV_CHUNK_ROWS)
+                pcsv.write_csv(part, f, options)
+                if progress is not None:
+                    progress(start + part.num_rows)
 
     _atomic_write(path, write)
 
@@ -113,21 +127,35 @@ def write_results(result: SimResult, out_dir) -> list[Path]:
     return [Path(out_dir) / n for n in names]
 
 
-def write_result_files(result: SimResult, out_dir) -> list[Path]:
+#: Shares of the writing time (measured on a 1e6-row run: CSV 4.3 s, Parquet 1.5 s, the rest < 0.1 s),
+#: so that a writing progress bar advances about evenly.
+WRITE_SHARES = {"csv": 0.72, "parquet": 0.26}
+
+
+def write_result_files(result: SimResult, out_dir, progress: Callable[[float], None] | None = None) -> list[Path]:
     """The files of :func:`write_results` written into the existing folder ``out_dir`` as they are
     (no staging, no lock): for a folder the caller owns, e.g. the staging folder of
-    :func:`quadsim.io.outdir.staged_output`. Returns their paths."""
+    :func:`quadsim.io.outdir.staged_output`. Returns their paths.
+
+    ``progress(fraction)``, if given, is called as the files are written, with the fraction of the
+    work done (0 to 1, shares of :data:`WRITE_SHARES`), ending with 1.
+    """
+    report = progress if progress is not None else (lambda fraction: None)
     out = Path(out_dir)
     paths = [out / "trajectory.csv", out / "trajectory.parquet"]
     table = _arrow_table(result)
-    write_csv(result, paths[0], table)
+    rows = max(1, table.num_rows)
+    csv_share, parquet_share = WRITE_SHARES["csv"], WRITE_SHARES["parquet"]
+    write_csv(result, paths[0], table, lambda done: report(csv_share * done / rows))
     write_parquet(result, paths[1], table)
+    report(csv_share + parquet_share)
     for name, sensor in result.sensors.items():
         path = out / SENSOR_FILES.get(name, f"sensors_{name}.csv")
         write_sensor_csv(sensor, path)
         paths.append(path)
     write_summary(result, out / "summary.json")
     paths.append(out / "summary.json")
+    report(1.0)
     return paths
 
 

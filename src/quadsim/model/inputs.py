@@ -126,11 +126,27 @@ def rotor_speed_and_rate(t: float, times: np.ndarray, values: np.ndarray, kind: 
 
 
 def rotor_speeds_at(command: RotorCommand, k_F: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Rotor speeds [rad/s], shape (len(t), N), of ``command`` at the times ``t`` [s]."""
+    """Rotor speeds [rad/s], shape (len(t), N), of ``command`` at the times ``t`` [s].
+
+    A one-row (constant) command is sampled once and repeated; a table is sampled at every time
+    by :func:`rotor_speeds_sq_at` (one compiled call, not one call per row).
+    """
+    t = np.ascontiguousarray(t, dtype=np.float64)
+    if command.times.shape[0] == 1:
+        row = np.empty(command.values.shape[1])
+        rotor_speed_sq(0.0, command.times, command.values, int(command.kind), k_F, row)
+        return np.repeat(np.sqrt(row)[None, :], len(t), axis=0)
     out = np.empty((len(t), command.values.shape[1]))
-    for j, tj in enumerate(np.asarray(t, dtype=np.float64)):
-        rotor_speed_sq(tj, command.times, command.values, int(command.kind), k_F, out[j])
+    rotor_speeds_sq_at(t, command.times, command.values, int(command.kind), k_F, out)
     return np.sqrt(out)
+
+
+@njit(cache=True)
+def rotor_speeds_sq_at(t: np.ndarray, times: np.ndarray, values: np.ndarray, kind: int, k_F: np.ndarray,
+                       out: np.ndarray) -> None:
+    """Row ``j`` of ``out`` (len(t), N): :func:`rotor_speed_sq` at ``t[j]`` [s]."""
+    for j in range(t.shape[0]):
+        rotor_speed_sq(t[j], times, values, kind, k_F, out[j])
 
 
 #: Crazyflie 2.0 maps of model-spec section 10 (Foerster 2015), PWM u in [0, 65535].
