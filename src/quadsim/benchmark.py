@@ -93,9 +93,9 @@ def case_open_loop_rk4(n: int, steps: int, repeats: int) -> tuple[float, str]:
 CLOSED_LOOP_SCENARIO = {"pid": "figure8-pid", "geometric": "figure8-geometric"}
 
 
-def case_closed_loop(kind: str, n: int, steps: int, repeats: int) -> tuple[float, str]:
+def case_closed_loop(kind: str, n: int, steps: int, repeats: int, per_vehicle: bool = False) -> tuple[float, str]:
     import quadsim
-    from quadsim.sim.closed_batch import pack_setups, run_packed
+    from quadsim.sim.closed_batch import pack_setups, run_packed, run_packed_per_vehicle
     from quadsim.assemble import assemble
     from quadsim.sim.closedloop import run_setup
 
@@ -105,7 +105,11 @@ def case_closed_loop(kind: str, n: int, steps: int, repeats: int) -> tuple[float
         return _time(lambda: run_setup(setup), repeats), f"{CLOSED_LOOP_SCENARIO[kind]}, compiled kernel, full log"
     arrays = pack_setups([setup])
     arrays = {k: (v if k == "kinds" else np.ascontiguousarray(np.repeat(v, n, axis=0))) for k, v in arrays.items()}
-    return _time(lambda: run_packed(arrays, setup.t_grid), repeats), f"{CLOSED_LOOP_SCENARIO[kind]}, batch kernel"
+    if per_vehicle:
+        return (_time(lambda: run_packed_per_vehicle(arrays, setup.t_grid), repeats),
+                f"{CLOSED_LOOP_SCENARIO[kind]}, one vehicle per thread (the baseline)")
+    return _time(lambda: run_packed(arrays, setup.t_grid), repeats), \
+        f"{CLOSED_LOOP_SCENARIO[kind]}, vectorised batch kernel"
 
 
 def _circle_scenario(duration: float):
@@ -181,6 +185,8 @@ CASES = {
     "open_loop_rk4": case_open_loop_rk4,
     "closed_loop_pid": lambda n, s, r: case_closed_loop("pid", n, s, r),
     "closed_loop_geometric": lambda n, s, r: case_closed_loop("geometric", n, s, r),
+    "closed_loop_pid_per_vehicle": lambda n, s, r: case_closed_loop("pid", n, s, r, per_vehicle=True),
+    "closed_loop_geometric_per_vehicle": lambda n, s, r: case_closed_loop("geometric", n, s, r, per_vehicle=True),
 }
 
 
@@ -280,8 +286,10 @@ def run(quick: bool = False, progress=None) -> list[Row]:
         ("open_loop_rk4", 1, 200_000 if quick else 2_000_000),
         ("open_loop_rk4", big, 20 if quick else 100),
         ("closed_loop_pid", 1, 20_000 if quick else 200_000),
+        ("closed_loop_pid_per_vehicle", big, 20 if quick else 100),
         ("closed_loop_pid", big, 20 if quick else 100),
         ("closed_loop_geometric", 1, 20_000 if quick else 200_000),
+        ("closed_loop_geometric_per_vehicle", big, 20 if quick else 100),
         ("closed_loop_geometric", big, 20 if quick else 100),
     ]
     for case in ("gym_vector_rotor_speed", "gym_vector_ctbr"):
@@ -320,6 +328,9 @@ def format_table(rows: list[Row]) -> str:
         ratio = ""
         if r.case == "open_loop_rk4" and r.n_vehicles in ref:
             ratio = f"{r.vehicle_steps_per_s / ref[r.n_vehicles]:.2f}x C reference; "
+        base = next((b for b in rows if b.case == f"{r.case}_per_vehicle" and b.n_vehicles == r.n_vehicles), None)
+        if base is not None and base.seconds == base.seconds and r.seconds == r.seconds:
+            ratio = f"{base.seconds / r.seconds:.2f}x one vehicle per thread; "
         if r.case in rtf:
             ratio = f"real-time factor {rtf[r.case]:.4g}"
             if r.case == "circle_quadsim" and "circle_rotorpy" in rtf:

@@ -8,14 +8,13 @@ import pytest
 import quadsim
 from quadsim.run import simulate_closed_batch
 
-BATCH_EQUALS_SINGLE = 1e-12  # relative: the same compiled kernel per vehicle
 
 
 @pytest.mark.parametrize("base", ["tilt60-pid", "figure8-geometric", "step-lqr"])
 def test_closed_batch_equals_single_runs(base):
     rng = np.random.default_rng(4)
     scenarios = []
-    for _ in range(6):
+    for _ in range(70):  # more than one block of vehicles (integrate.batch.BLOCK)
         s = quadsim.load_scenario(base, ["simulation.duration=1.0",
                                          f"initial.position=[{rng.normal():.6f}, {rng.normal():.6f}, -1.0]",
                                          f"initial.angular_velocity=[{rng.normal():.6f}, 0.2, -0.1]"])
@@ -24,8 +23,8 @@ def test_closed_batch_equals_single_runs(base):
     for j, s in enumerate(scenarios):
         single = quadsim.simulate(s)
         assert batch.status[j] == int(single.status)
-        np.testing.assert_allclose(batch.final[j], single.data[-1, :len(batch.columns)], rtol=BATCH_EQUALS_SINGLE,
-                                   atol=1e-12)
+        # the same arithmetic in the same order per vehicle (vectorised across vehicles): to the bit
+        np.testing.assert_array_equal(batch.final[j], single.data[-1, :len(batch.columns)])
         for key in ("rms_position_error", "max_position_error", "max_tilt_deg"):
             assert batch.metrics[key][j] == pytest.approx(single.metrics[key], rel=1e-9, abs=1e-12), key
 
@@ -52,3 +51,23 @@ def test_closed_batch_row_leaving_the_envelope_is_diverged_like_its_single_run()
     singles = [quadsim.simulate(s) for s in (good, weak)]
     assert [s.status.label for s in singles] == ["completed", "diverged"]
     assert list(batch.status) == [int(s.status) for s in singles]
+
+
+def test_vehicles_that_stop_keep_their_single_runs_last_row_and_the_others_fly_on():
+    # GIVEN a block of Euler-form LQR vehicles, every third one started at pitch 89.9 deg pitching up
+    # (it reaches the Euler singularity in its first step), the others tilted and recovering
+    scenarios = []
+    for j in range(9):
+        pitch = 89.9 if j % 3 == 0 else 10.0 + j
+        scenarios.append(quadsim.load_scenario("tilt60-lqr", [
+            "simulation.duration=0.5", 'simulation.attitude_model="euler"',
+            f"initial.attitude_deg=[0.0, {pitch}, 0.0]", "initial.angular_velocity=[0.0, 20.0, 0.0]"]))
+    # WHEN flown as one batch
+    batch = simulate_closed_batch(scenarios)
+    # THEN every vehicle has its single run's status, stop time and last row, to the bit
+    for j, s in enumerate(scenarios):
+        single = quadsim.simulate(s)
+        assert batch.status[j] == int(single.status), j
+        assert batch.stop_time[j] == single.data[-1, 0]
+        np.testing.assert_array_equal(batch.final[j], single.data[-1, :len(batch.columns)])
+    assert {int(c) for c in batch.status} == {0, 2}  # some stopped (SINGULAR), some completed

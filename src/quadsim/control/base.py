@@ -161,6 +161,20 @@ def _controller_row(ctrls, i):
     return impl
 
 
+def controller_view(ctrls, i: int):
+    """Vehicle ``i`` of stacked controller inputs, its state a view of row ``i`` (updated in place)."""
+    return type(ctrls)(ctrls.kind, ctrls.gains[i], ctrls.state[i])
+
+
+@overload(controller_view)
+def _controller_view(ctrls, i):
+    cls = ctrls.instance_class
+
+    def impl(ctrls, i):
+        return cls(ctrls.kind, ctrls.gains[i], ctrls.state[i])
+    return impl
+
+
 @dataclass(frozen=True, kw_only=True)
 class BuiltinController:
     """A built-in controller: kind, typed gains and their packed vector, and its rate.

@@ -73,7 +73,7 @@ _rk_step_block = rk_stepper(_deriv_block)
 
 
 @njit(**_FLAGS)
-def _block_step(stages: int, model: int, h: float, x: np.ndarray, W: np.ndarray, P: np.ndarray,
+def block_step(stages: int, model: int, h: float, x: np.ndarray, W: np.ndarray, P: np.ndarray,
                 i0: int, K: np.ndarray, xs: np.ndarray) -> None:
     """One step of a block (nx, nb) in place: :func:`~quadsim.integrate.rk.rk_stepper`'s step, then renormalize."""
     _rk_step_block(stages, (model, W, P, i0), 0.0, h, x, K, xs, x)
@@ -142,7 +142,7 @@ def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np
             for c in range(nx):
                 for j in range(nb):
                     last[c, j] = x[c, j]
-            _block_step(stages, model, t_grid[step + 1] - t_grid[step], x, W, P, i0, K, xs)
+            block_step(stages, model, t_grid[step + 1] - t_grid[step], x, W, P, i0, K, xs)
             for j in range(nb):  # status check, as fixed.state_check
                 if alive[j]:
                     s = 0.0

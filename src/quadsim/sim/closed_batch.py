@@ -1,11 +1,12 @@
 """Batched closed-loop flight: N vehicles, each its own plant, controller gains, reference and
-initial state, parallel over cores (``numba.prange``), the single-vehicle kernel per vehicle.
+initial state, parallel over cores (``numba.prange``).
 
-Every vehicle runs :func:`quadsim.sim.closedloop.fly_closed_kernel` (the papers' plant), the same compiled code as a
-single closed-loop run, so a batch of N gives the same numbers as N single runs (tested). The
-batch keeps the final state and the tracking figures of each vehicle (RMS and max position error,
-max tilt) computed from its log, which lives only while that vehicle flies: memory per vehicle
-is its inputs and outputs, not its trajectory.
+:func:`run_packed` (used by :func:`quadsim.run.simulate_closed_batch`) flies the papers' plant with the
+vectorised kernel :func:`quadsim.sim.closed_soa.fly_closed_soa` (structure of arrays, figures on the
+fly, nothing logged). :func:`fly_closed_batch` runs one vehicle per thread through the single-run
+kernel :func:`quadsim.sim.closedloop.fly_closed_kernel` with a log that lives while that vehicle flies.
+Both give each vehicle the numbers of its single run (tested to the bit), and the tracking figures
+(RMS and max position error, max tilt) as time-ordered sums over its rows.
 
 A vehicle that completes its run but leaves the envelope of a single run (:func:`quadsim.sim.fly.envelope_reason`:
 position error above ``ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR`` x the reference's extent) ends
@@ -30,6 +31,7 @@ from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.model.plant import plant_arrays, plant_row
 from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, QUAT_CODE
 from quadsim.sim.closedloop import ClosedLoopLog, MocapFeed, Timing, fly_closed_kernel
+from quadsim.sim.closed_soa import SOA_FIGURES, fly_closed_soa
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.fly import ENVELOPE_ERROR_MIN, ENVELOPE_EXTENT_FACTOR
 from quadsim.sim.result import column_names
@@ -143,10 +145,29 @@ def pack_setups(setups: Sequence[Setup]) -> dict[str, np.ndarray]:
     }
 
 
-def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: str = "rk4"):
-    """Run :func:`fly_closed_batch` on packed arrays; returns its :class:`BatchOutputs`, with the status
-    of a completed vehicle whose largest position error is beyond its envelope bound set to DIVERGED
-    (as :func:`quadsim.sim.fly.fly` does for a single run)."""
+def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: str = "rk4") -> BatchOutputs:
+    """Fly packed arrays with the vectorised kernel :func:`quadsim.sim.closed_soa.fly_closed_soa`; returns
+    :class:`BatchOutputs`, with the status of a completed vehicle whose largest position error is beyond
+    its envelope bound set to DIVERGED (as :func:`quadsim.sim.fly.fly` does for a single run)."""
+    model, ctrl_kind, ref_kind, alloc, n_sub = arrays["kinds"]
+    n, nx = arrays["X0"].shape
+    n_rot = arrays["PALLOC"].shape[1]
+    X = np.ascontiguousarray(arrays["X0"].T)
+    FIG = np.empty((n, len(SOA_FIGURES)))
+    status, last, OMF = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64), np.empty((n, n_rot))
+    fly_closed_soa(kernel_stages(FIXED_STEP[integrator]), model, np.ascontiguousarray(arrays["PV"].T),
+                   np.ascontiguousarray(arrays["MIX"]), X, t_grid, n_sub,
+                   controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"].copy()),
+                   reference_arrays(ref_kind, arrays["REFP"]), bool(np.all(arrays["REFP"] == arrays["REFP"][0])),
+                   AllocationInputs(alloc, arrays["PALLOC"], arrays["W2MIN"], arrays["W2MAX"]),
+                   (np.empty((4, n)), OMF, status, last, FIG))
+    status[(status == _COMPLETED) & (FIG[:, 1] > FIG[:, 3])] = _DIVERGED
+    return BatchOutputs(np.ascontiguousarray(X.T), OMF, status, last, FIG)
+
+
+def run_packed_per_vehicle(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: str = "rk4") -> BatchOutputs:
+    """:func:`run_packed` with one vehicle per thread (:func:`fly_closed_batch`): the same numbers;
+    the baseline of the vectorised kernel in ``quadsim bench``."""
     model, ctrl_kind, ref_kind, alloc, n_sub = arrays["kinds"]
     n, nx = arrays["X0"].shape
     n_rot = arrays["PALLOC"].shape[1]

@@ -1,0 +1,196 @@
+r"""The closed-loop batch vectorised across vehicles: structure of arrays, figures on the fly.
+
+:func:`fly_closed_soa` flies N vehicles of the papers' plant closed loop in blocks of
+:data:`~quadsim.integrate.batch.BLOCK` vehicles (``numba.prange`` over the blocks). Within a block
+the state is a (component, vehicle) array and every physics step is the open-loop batch's block
+step (:func:`quadsim.integrate.batch.block_step`: the one Runge-Kutta step over the scalar
+dynamics core, vectorised across the vehicles, each under its own held body wrench). Every
+``n_sub`` steps each vehicle's controller runs (the same compiled controller, reference and
+allocation as a single run: :func:`quadsim.control.base.builtin_step`,
+:func:`quadsim.control.allocation.allocate_scheme`) and sets its body wrench
+:math:`M\,\omega^2` (spec section 4).
+
+Nothing is logged per time step: the tracking figures of :data:`SOA_FIGURES` are accumulated as the
+vehicles fly (RMS and largest position error, largest tilt, and the envelope bound of
+:func:`quadsim.sim.fly.envelope_reason`), so memory per vehicle is its inputs and outputs.
+
+Each vehicle does the arithmetic of its single run (:func:`quadsim.sim.closedloop.fly_closed_kernel`)
+in the same order, so final states, rotor speeds and statuses equal the single runs to the bit
+(tested); the figures are sums in time order, as the one-vehicle-per-thread batch computes them.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit, prange
+
+from quadsim.control.allocation import AllocationInputs, allocate_scheme
+from quadsim.control.base import builtin_step, controller_view
+from quadsim.control.layout import CS_SAT
+from quadsim.integrate.batch import BLOCK, block_step
+from quadsim.integrate.status import RunStatus
+from quadsim.model.dynamics import EULER_COS_PITCH_MIN, body_wrench
+from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, NX_QUAT, QUAT_CODE
+from quadsim.sim.closedloop import measured_state
+from quadsim.sim.fly import ENVELOPE_ERROR_MIN, ENVELOPE_EXTENT_FACTOR
+from quadsim.traj.flat import NREF, REF_POS
+from quadsim.traj.reference import reference_at, reference_row
+
+_COMPLETED = int(RunStatus.COMPLETED)
+_DIVERGED = int(RunStatus.DIVERGED)
+_SINGULAR = int(RunStatus.SINGULAR)
+
+#: Columns of the figures ``FIG`` (N, 4): the batch metrics, then the envelope bound [m].
+SOA_FIGURES = ("rms_position_error", "max_position_error", "max_tilt_deg", "envelope_bound")
+
+
+@njit(cache=True, error_model="numpy")
+def _cos_tilt(model: int, x: np.ndarray, j: int) -> float:
+    """Cosine of the tilt of vehicle ``j`` of the block ``x`` (its body z axis from the vertical: R33)."""
+    if model == QUAT_CODE:  # R33 = q0^2 - q1^2 - q2^2 + q3^2
+        return x[I_Q, j] ** 2 - x[I_Q + 1, j] ** 2 - x[I_Q + 2, j] ** 2 + x[I_Q + 3, j] ** 2
+    return math.cos(x[I_EULER, j]) * math.cos(x[I_PITCH, j])
+
+
+@njit(cache=True, error_model="numpy")
+def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: np.ndarray, t_grid: np.ndarray,
+               n_sub: int, ctrls, refs, shared_ref: bool, allocs, W: np.ndarray, OMF: np.ndarray,
+               status: np.ndarray, last: np.ndarray, FIG: np.ndarray) -> None:
+    """Fly block ``b`` of the vehicles (see :func:`fly_closed_soa`)."""
+    nx, n = X.shape
+    n_steps = t_grid.shape[0] - 1
+    n_rot = MIX.shape[2]
+    i0 = b * BLOCK
+    nb = min(BLOCK, n - i0)
+    x = np.empty((nx, nb))
+    good = np.empty((nx, nb))
+    xs = np.empty((nx, nb))
+    K = np.empty((4, nx, nb))
+    xv = np.empty(nx)
+    xm = np.empty(NX_QUAT)
+    r = np.empty(NREF)
+    wrench_c = np.empty(4)
+    wrench = np.empty(4)
+    W2 = np.zeros((nb, n_rot))
+    sat = np.zeros(nb, dtype=np.int64)
+    alive = np.ones(nb, dtype=np.bool_)
+    # running figures; the largest error and tilt are kept as the largest squared error and the
+    # smallest R33, and turned into metres and degrees at the end: sqrt and acos are monotonic, so
+    # this is the maximum of the per-row values to the bit, with one sqrt and one acos per vehicle
+    sq = np.zeros(nb)
+    e2max = np.zeros(nb)
+    r33min = np.full(nb, np.inf)
+    x2max = np.zeros(nb)
+    for c in range(nx):
+        for j in range(nb):
+            x[c, j] = X[c, i0 + j]
+    for j in range(nb):
+        status[i0 + j] = _COMPLETED
+        last[i0 + j] = n_steps
+    n_alive = nb
+    for i in range(n_steps + 1):
+        t = t_grid[i]
+        control = i % n_sub == 0 and i < n_steps
+        if shared_ref:  # one reference for every vehicle: evaluated once per step (the same numbers)
+            reference_at(reference_row(refs, 0), t, r)
+        for j in range(nb):
+            if not alive[j]:
+                continue
+            v = i0 + j
+            if not shared_ref:
+                reference_at(reference_row(refs, v), t, r)
+            e2 = 0.0
+            x2 = 0.0
+            for k in range(3):  # the figures of row i, as the one-vehicle batch from its log
+                d = x[I_P + k, j] - r[REF_POS.start + k]
+                e2 += d * d
+                d = r[REF_POS.start + k] - X[I_P + k, v]
+                x2 += d * d
+            sq[j] += e2
+            e2max[j] = max(e2max[j], e2)
+            r33min[j] = min(r33min[j], _cos_tilt(model, x, j))
+            x2max[j] = max(x2max[j], x2)
+            if control:  # the single run's control update: measured state, controller, allocation
+                for k in range(nx):
+                    xv[k] = x[k, j]
+                measured_state(model, xv, xm)
+                ctrl = controller_view(ctrls, v)
+                ctrl.state[CS_SAT] = float(sat[j])
+                builtin_step(ctrl, t, xm, r, wrench_c)
+                sat[j] = allocate_scheme(AllocationInputs(allocs.scheme, allocs.P[v], allocs.w2_min[v],
+                                                          allocs.w2_max[v]), wrench_c, W2[j])
+                body_wrench(W2[j], MIX[v], wrench)
+                for k in range(4):
+                    W[k, v] = wrench[k]
+        if i == n_steps or n_alive == 0:
+            break
+        for c in range(nx):
+            for j in range(nb):
+                good[c, j] = x[c, j]
+        block_step(stages, model, t_grid[i + 1] - t, x, W, P, i0, K, xs)
+        for j in range(nb):  # status check, as integrate.fixed.state_check
+            if alive[j]:
+                code = _COMPLETED
+                for c in range(nx):
+                    if not math.isfinite(x[c, j]):
+                        code = _DIVERGED
+                if code == _COMPLETED and model != QUAT_CODE and math.cos(x[I_PITCH, j]) < EULER_COS_PITCH_MIN:
+                    code = _SINGULAR
+                if code != _COMPLETED:
+                    alive[j] = False
+                    n_alive -= 1
+                    status[i0 + j] = code
+                    last[i0 + j] = i
+                    for c in range(nx):  # its last good state is its final state (X[:, v] is not read again)
+                        X[c, i0 + j] = good[c, j]
+    for j in range(nb):
+        v = i0 + j
+        if alive[j]:
+            for c in range(nx):
+                X[c, v] = x[c, j]
+        for k in range(n_rot):
+            OMF[v, k] = math.sqrt(W2[j, k])
+        FIG[v, 0] = math.sqrt(sq[j] / (last[v] + 1))
+        FIG[v, 1] = math.sqrt(e2max[j])
+        FIG[v, 2] = math.degrees(math.acos(min(1.0, max(-1.0, r33min[j]))))
+        FIG[v, 3] = ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR * math.sqrt(x2max[j])
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def fly_closed_soa(stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: np.ndarray, t_grid: np.ndarray,
+                   n_sub: int, ctrls, refs, shared_ref: bool, allocs, out) -> None:
+    """Fly N vehicles of the papers' plant closed loop, vectorised across vehicles.
+
+    Parameters
+    ----------
+    stages, model : int
+        :func:`~quadsim.integrate.rk.kernel_stages` of the tableau and the attitude form's code.
+    P : ndarray, shape (PV_SIZE, N)
+        Packed parameters, one column per vehicle.
+    MIX : ndarray, shape (N, 4, n_rot)
+        Mixers.
+    X : ndarray, shape (nx, N)
+        Initial states, overwritten with the final states (a vehicle that stopped keeps its last
+        good state, as a single run's last row).
+    t_grid : ndarray, shape (n + 1,)
+        Physics steps [s]; the controllers run every ``n_sub`` steps.
+    ctrls, refs, allocs
+        Stacked controller inputs (their ``state`` (N, n_cs) updated in place), reference inputs
+        and allocation inputs (row i: vehicle i).
+    shared_ref : bool
+        Every row of ``refs`` is the same reference (a Monte Carlo over vehicles on one
+        trajectory): it is evaluated once per step, not once per vehicle.
+    out : tuple
+        ``(W, OMF, status, last, FIG)``: scratch body wrenches (4, N); the last rotor speeds (N, n_rot)
+        [rad/s]; RunStatus codes and last valid rows (N,); the figures (N, 4) of :data:`SOA_FIGURES`.
+    """
+    W, OMF, status, last, FIG = out
+    n = X.shape[1]
+    for k in range(4):
+        for v in range(n):
+            W[k, v] = 0.0
+    for b in prange((n + BLOCK - 1) // BLOCK):
+        _fly_block(b, stages, model, P, MIX, X, t_grid, n_sub, ctrls, refs, shared_ref, allocs, W, OMF, status,
+                   last, FIG)
