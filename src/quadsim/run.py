@@ -125,7 +125,17 @@ def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
 
     They must share the grid (``duration``, ``dt``), ``integrator``, ``attitude_model``, ``frame``,
     the controller type and rate, the reference type (and its packed size), the allocation scheme
-    and the rotor count; gains, vehicles, references and initial states may differ.
+    and the rotor count; gains, vehicles, references and initial states may differ, and so may the
+    optional physics: motors, drag, wind (steps, gusts, seeded turbulence), ground contact, mass
+    change, rotor faults and a motion-capture feed to the controller, each vehicle with its own
+    (vehicles with motor dynamics fly in one kernel call, the others in another; every vehicle
+    gives its single run's final state to the bit).
+
+    The batch keeps per vehicle the final state, the status, the stop time and the tracking
+    figures (:data:`~quadsim.sim.closed_batch.BATCH_METRICS`); the event log (touchdowns, crashes,
+    drops, faults) and the sensor tables of a single run are not kept (fly the scenario with
+    :func:`simulate` for them). A crash is an event, not a status: its row has the status of its
+    single run (``completed``, or ``diverged`` beyond the envelope).
     """
     if not scenarios:
         raise ScenarioError("scenarios", "the batch is empty")
@@ -133,10 +143,6 @@ def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
         if not s.closed_loop:
             raise ScenarioError(f"scenarios[{j}]", "is open loop; use quadsim.simulate_batch")
     setups = [assemble(s) for s in scenarios]
-    for j, s in enumerate(setups):  # the batch kernel flies the papers' plant only (docs/physics.md)
-        if s.effects.on or s.control.mocap.shape[0]:
-            raise ScenarioError(f"scenarios[{j}]", "a closed-loop batch does not support the optional physics "
-                                                  f"({', '.join(s.effects.labels or ('sensors',))}); run it singly")
     s0, c0 = setups[0], setups[0].control
     for j, s in enumerate(setups):
         c = s.control

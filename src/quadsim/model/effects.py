@@ -20,6 +20,7 @@ kernels read them as the named tuple :class:`EffectsArrays` (:meth:`Effects.arra
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -262,3 +263,37 @@ class Effects:
         EP[EP_FLOW_T1] = 0.0
         return Effects(EP=EP, WIND_EV=np.zeros((0, 6)), TURB=np.zeros((0, 3)), DROPS=np.zeros((0, 5)),
                        FAULTS=np.zeros((0, 3)), on=False)
+
+
+# ---------------------------------------------------------------------------------------------
+# Stacked over a batch of runs
+
+#: The tables of :class:`EffectsArrays` whose row counts may differ from run to run, in the column
+#: order of the row counts of :func:`stack_effects`.
+EFFECT_TABLES = ("WIND_EV", "TURB", "DROPS", "FAULTS")
+
+
+def stack_effects(fxs: Sequence[EffectsArrays]) -> tuple[EffectsArrays, np.ndarray]:
+    """The effects of N runs stacked over a batch, and each run's table sizes.
+
+    Returns an :class:`EffectsArrays` with ``EP`` (N, EP_SIZE) and each table of
+    :data:`EFFECT_TABLES` (N, K_max, width), zero-padded after a run's own rows, and the row counts
+    (N, 4) int64 in :data:`EFFECT_TABLES` order. :func:`effects_row` hands run ``i`` its own rows
+    only, so the padding never enters its arithmetic.
+    """
+    EP = np.stack([f.EP for f in fxs])
+    rows = np.array([[getattr(f, k).shape[0] for k in EFFECT_TABLES] for f in fxs], dtype=np.int64).reshape(-1, 4)
+    tables = []
+    for j, k in enumerate(EFFECT_TABLES):
+        T = np.zeros((len(fxs), int(rows[:, j].max(initial=0)), getattr(fxs[0], k).shape[1]))
+        for i, f in enumerate(fxs):
+            T[i, : rows[i, j]] = getattr(f, k)
+        tables.append(T)
+    return EffectsArrays(EP, *tables), rows
+
+
+@njit(cache=True)
+def effects_row(fx, rows: np.ndarray, i: int) -> EffectsArrays:
+    """Run ``i`` of stacked effects (:func:`stack_effects`): its parameters and its own table rows."""
+    return EffectsArrays(fx.EP[i], fx.WIND_EV[i, : rows[i, 0]], fx.TURB[i, : rows[i, 1]], fx.DROPS[i, : rows[i, 2]],
+                         fx.FAULTS[i, : rows[i, 3]])

@@ -9,12 +9,14 @@ become kernel inputs; the packed layouts themselves are named in :mod:`quadsim.m
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 from numba.extending import overload
 
-from quadsim.model.effects import Effects, EffectsArrays
+from quadsim.model.effects import Effects, EffectsArrays, effects_row
 from quadsim.model.inputs import RotorCommand
 from quadsim.model.params import VehicleParams
 from quadsim.model.rotor import default_axes
@@ -115,3 +117,22 @@ class EffectsPlant(NamedTuple):
 def effects_plant_inputs(params: VehicleParams, model: AttitudeModel, effects: Effects) -> EffectsPlant:
     """The :class:`EffectsPlant` of ``params`` with ``effects``, flown in the form ``model``."""
     return EffectsPlant(plant_inputs(params, model), rotor_inputs(params), effects.arrays())
+
+
+def stack_rotors(rotors: Sequence[Rotors]) -> Rotors:
+    """N vehicles' :class:`Rotors` stacked over a batch (row i: vehicle i; the same rotor count)."""
+    return Rotors(*(np.stack([getattr(r, k) for r in rotors]) for k in Rotors._fields))
+
+
+@njit(cache=True)
+def rotors_row(rotors, i: int) -> Rotors:
+    """Vehicle ``i`` of stacked :class:`Rotors` (:func:`stack_rotors`)."""
+    return Rotors(rotors.k_F[i], rotors.spin[i], rotors.E[i], rotors.p_B[i], rotors.axis_B[i])
+
+
+@njit(cache=True)
+def effects_plant_row(plants, rotors, fx, fx_rows: np.ndarray, i: int) -> EffectsPlant:
+    """Vehicle ``i`` of a stacked :class:`EffectsPlant`, given as its parts: ``plants`` from
+    :func:`plant_arrays`, ``rotors`` from :func:`stack_rotors`, ``fx`` and its row counts
+    ``fx_rows`` from :func:`quadsim.model.effects.stack_effects`; the same inputs as its single run."""
+    return EffectsPlant(plant_row(plants, i), rotors_row(rotors, i), effects_row(fx, fx_rows, i))

@@ -27,9 +27,11 @@ from quadsim.control.base import controller_arrays, controller_row
 from quadsim.integrate.rk import kernel_stages
 from quadsim.integrate.status import RunStatus
 from quadsim.integrate.tableau import FIXED_STEP
-from quadsim.model.plant import plant_arrays, plant_row
-from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, QUAT_CODE
-from quadsim.sim.closedloop import ClosedLoopLog, MocapFeed, Timing, fly_closed_kernel
+from quadsim.model.effects import EffectsArrays, stack_effects
+from quadsim.model.plant import Rotors, effects_plant_row, plant_arrays, plant_row, rotor_inputs, stack_rotors
+from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, QUAT_CODE, n_body
+from quadsim.sim.closedloop import (ClosedLoopLog, LoopCarry, MocapFeed, Timing, fly_closed_effects_rows,
+                                    fly_closed_kernel)
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.fly import ENVELOPE_ERROR_MIN, ENVELOPE_EXTENT_FACTOR
 from quadsim.sim.result import column_names
@@ -53,60 +55,120 @@ class BatchOutputs(NamedTuple):
     #                  single run's envelope bound on the position error [m]
 
 
+class MocapBatch(NamedTuple):
+    """The motion-capture feeds of N vehicles (:class:`~quadsim.sim.closedloop.MocapFeed` stacked)."""
+
+    noise: np.ndarray  # (N, M_max, 6) samples, zero-padded after each vehicle's own rows
+    rows: np.ndarray  # (N,) int64: samples of vehicle i (0: it sees the true state)
+    every: np.ndarray  # (N,) int64: physics steps per sample
+
+
+@njit(cache=True)
+def mocap_row(mocap, i: int) -> MocapFeed:
+    """Vehicle ``i``'s :class:`~quadsim.sim.closedloop.MocapFeed`: its own samples only."""
+    return MocapFeed(mocap.noise[i, : mocap.rows[i]], mocap.every[i])
+
+
+@njit(cache=True)
+def allocation_row(allocs, i: int) -> AllocationInputs:
+    """Vehicle ``i`` of stacked :class:`~quadsim.control.allocation.AllocationInputs`."""
+    return AllocationInputs(allocs.scheme, allocs.P[i], allocs.w2_min[i], allocs.w2_max[i])
+
+
+@njit(cache=True)
+def vehicle_log(X0: np.ndarray, i: int, n: int, n_rot: int, motor_states: bool) -> ClosedLoopLog:
+    """A fresh :class:`~quadsim.sim.closedloop.ClosedLoopLog` of ``n + 1`` rows starting at ``X0[i]``
+    (as :func:`~quadsim.sim.closedloop.closed_loop_log`); it lives while vehicle ``i`` flies."""
+    nx = X0.shape[1]
+    log = ClosedLoopLog(np.empty((n + 1, nx)), np.empty((n + 1, 4)), np.empty((n + 1, n_rot)), np.empty(n + 1),
+                        np.empty((n + 1 if motor_states else 0, n_rot)))
+    for k in range(nx):
+        log.X[0, k] = X0[i, k]
+    return log
+
+
+@njit(cache=True)
+def keep_vehicle(model: int, log, code: int, l: int, i: int, out) -> None:
+    """Row ``i`` of ``out`` (:class:`BatchOutputs`) from a flown vehicle's log, valid up to row ``l``:
+    final state and rotor speeds, status, and the tracking figures :data:`BATCH_METRICS` with the
+    envelope bound of :func:`quadsim.sim.fly.envelope_reason`."""
+    XF, OMF, status, last, FIG = out
+    X, REF, OMEGA = log.X, log.REF, log.OMEGA
+    status[i] = code
+    last[i] = l
+    for k in range(X.shape[1]):
+        XF[i, k] = X[l, k]
+    for k in range(OMEGA.shape[1]):
+        OMF[i, k] = OMEGA[l, k]
+    sq = 0.0
+    emax = 0.0
+    tilt = 0.0
+    extent = 0.0  # max_t |p_ref(t) - p(0)| [m], for the envelope bound
+    for r in range(l + 1):
+        e2 = 0.0
+        x2 = 0.0
+        for k in range(3):
+            d = X[r, I_P + k] - REF[r, k]
+            e2 += d * d
+            d = REF[r, k] - X[0, I_P + k]
+            x2 += d * d
+        extent = max(extent, math.sqrt(x2))
+        sq += e2
+        emax = max(emax, math.sqrt(e2))
+        if model == QUAT_CODE:  # tilt from the quaternion: R33 = q0^2 - q1^2 - q2^2 + q3^2
+            r33 = X[r, I_Q] ** 2 - X[r, I_Q + 1] ** 2 - X[r, I_Q + 2] ** 2 + X[r, I_Q + 3] ** 2
+        else:
+            r33 = math.cos(X[r, I_EULER]) * math.cos(X[r, I_PITCH])
+        tilt = max(tilt, math.degrees(math.acos(min(1.0, max(-1.0, r33)))))
+    FIG[i, 0] = math.sqrt(sq / (l + 1))
+    FIG[i, 1] = emax
+    FIG[i, 2] = tilt
+    FIG[i, 3] = ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR * extent  # quadsim.sim.fly.envelope_reason
+
+
 @njit(cache=True, parallel=True)
-def fly_closed_batch(plants, X0, timing, ctrls, refs, allocs, out) -> None:
-    """Fly N vehicles closed loop with :func:`~quadsim.sim.closedloop.fly_closed_kernel`.
+def fly_closed_batch(plants, X0, timing, ctrls, refs, allocs, mocap, out) -> None:
+    """Fly N vehicles closed loop (the papers' plant) with :func:`~quadsim.sim.closedloop.fly_closed_kernel`.
 
     ``plants`` (:class:`~quadsim.model.plant.Plant` with ``P`` (N, PV_SIZE) and ``mixer``
     (N, 4, n_rot)), ``ctrls``, ``refs``, ``allocs`` are the single-vehicle inputs with every array
-    stacked over the vehicles (row i: vehicle i); ``X0`` (N, nx) initial states; ``timing`` shared.
-    Fills ``out`` (:class:`BatchOutputs`) over each vehicle's valid rows.
+    stacked over the vehicles (row i: vehicle i), ``mocap`` a :class:`MocapBatch`; ``X0`` (N, nx)
+    initial states; ``timing`` shared. Fills ``out`` (:class:`BatchOutputs`) over each vehicle's
+    valid rows.
     """
-    XF, OMF, status, last, FIG = out
     n_veh = X0.shape[0]
-    nx = X0.shape[1]
     n = timing.t_grid.shape[0] - 1
     n_rot = allocs.P.shape[1]
     for i in prange(n_veh):
-        log = ClosedLoopLog(np.empty((n + 1, nx)), np.empty((n + 1, 4)), np.empty((n + 1, n_rot)), np.empty(n + 1),
-                            np.empty((0, n_rot)))
-        X, REF, OMEGA = log.X, log.REF, log.OMEGA
-        for k in range(nx):
-            X[0, k] = X0[i, k]
-        plant = plant_row(plants, i)
-        code, l = fly_closed_kernel(plant, timing, controller_row(ctrls, i), reference_row(refs, i),
-                                    AllocationInputs(allocs.scheme, allocs.P[i], allocs.w2_min[i], allocs.w2_max[i]),
-                                    MocapFeed(np.zeros((0, 6)), 1), log)
-        status[i] = code
-        last[i] = l
-        for k in range(nx):
-            XF[i, k] = X[l, k]
-        for k in range(n_rot):
-            OMF[i, k] = OMEGA[l, k]
-        sq = 0.0
-        emax = 0.0
-        tilt = 0.0
-        extent = 0.0  # max_t |p_ref(t) - p(0)| [m], for the envelope bound
-        for r in range(l + 1):
-            e2 = 0.0
-            x2 = 0.0
-            for k in range(3):
-                d = X[r, I_P + k] - REF[r, k]
-                e2 += d * d
-                d = REF[r, k] - X[0, I_P + k]
-                x2 += d * d
-            extent = max(extent, math.sqrt(x2))
-            sq += e2
-            emax = max(emax, math.sqrt(e2))
-            if plants.model == QUAT_CODE:  # tilt from the quaternion: R33 = q0^2 - q1^2 - q2^2 + q3^2
-                r33 = X[r, I_Q] ** 2 - X[r, I_Q + 1] ** 2 - X[r, I_Q + 2] ** 2 + X[r, I_Q + 3] ** 2
-            else:
-                r33 = math.cos(X[r, I_EULER]) * math.cos(X[r, I_PITCH])
-            tilt = max(tilt, math.degrees(math.acos(min(1.0, max(-1.0, r33)))))
-        FIG[i, 0] = math.sqrt(sq / (l + 1))
-        FIG[i, 1] = emax
-        FIG[i, 2] = tilt
-        FIG[i, 3] = ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR * extent  # quadsim.sim.fly.envelope_reason
+        log = vehicle_log(X0, i, n, n_rot, False)
+        code, l = fly_closed_kernel(plant_row(plants, i), timing, controller_row(ctrls, i), reference_row(refs, i),
+                                    allocation_row(allocs, i), mocap_row(mocap, i), log)
+        keep_vehicle(plants.model, log, code, l, i, out)
+
+
+@njit(cache=True, parallel=True)
+def fly_closed_effects_batch(plants, rotors, fx, fx_rows, X0, timing, ctrls, refs, allocs, mocap, out) -> None:
+    """Fly N vehicles closed loop with the optional effects, each through
+    :func:`~quadsim.sim.closedloop.fly_closed_effects_rows` over its whole grid (a single run's kernel).
+
+    The stacked :class:`~quadsim.model.plant.EffectsPlant` comes as its parts: ``plants`` as in
+    :func:`fly_closed_batch`, ``rotors`` from :func:`~quadsim.model.plant.stack_rotors`, ``fx`` and
+    its row counts ``fx_rows`` from :func:`~quadsim.model.effects.stack_effects`; ``X0`` (N, nx) with
+    the motor speeds after the rigid-body states when the motors are states (every vehicle or none);
+    the other arguments as in :func:`fly_closed_batch`.
+    """
+    n_veh = X0.shape[0]
+    n = timing.t_grid.shape[0] - 1
+    n_rot = allocs.P.shape[1]
+    model = plants.model
+    motor_states = X0.shape[1] > n_body(model)
+    for i in prange(n_veh):
+        log = vehicle_log(X0, i, n, n_rot, motor_states)
+        rows = LoopCarry(0, n, np.zeros(n_rot), np.zeros(1, dtype=np.int64))
+        plant = effects_plant_row(plants, rotors, fx, fx_rows, i)
+        code, l = fly_closed_effects_rows(plant, timing, controller_row(ctrls, i), reference_row(refs, i),
+                                          allocation_row(allocs, i), mocap_row(mocap, i), log, rows)
+        keep_vehicle(model, log, code, l, i, out)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -126,10 +188,17 @@ class ClosedBatchResult:
 
 
 def pack_setups(setups: Sequence[Setup]) -> dict[str, np.ndarray]:
-    """Stack N closed-loop :class:`~quadsim.sim.setup.Setup` (same kinds and grid) into batch arrays."""
+    """Stack N closed-loop :class:`~quadsim.sim.setup.Setup` (same kinds, grid, rotor count and state
+    size; effects on in all or none) into batch arrays: every value but ``kinds`` is stacked over the
+    vehicles (row i: vehicle i); tables whose size differs from vehicle to vehicle (mocap samples,
+    :data:`~quadsim.model.effects.EFFECT_TABLES`) are zero-padded, with each vehicle's row counts."""
     s0, c0 = setups[0], setups[0].control
     cs = [s.control for s in setups]
-    return {
+    mocap_rows = np.array([c.mocap.shape[0] for c in cs], dtype=np.int64)
+    mocap = np.zeros((len(cs), int(mocap_rows.max(initial=0)), 6))
+    for i, c in enumerate(cs):
+        mocap[i, : mocap_rows[i]] = c.mocap
+    arrays = {
         "X0": np.stack([s.x0 for s in setups]),
         "PV": np.stack([s.plant.pvec for s in setups]),
         "MIX": np.stack([np.ascontiguousarray(s.plant.rotors.mixer) for s in setups]),
@@ -139,34 +208,71 @@ def pack_setups(setups: Sequence[Setup]) -> dict[str, np.ndarray]:
         "W2MIN": np.stack([c.omega_min ** 2 for c in cs]),
         "W2MAX": np.stack([c.omega_max ** 2 for c in cs]),
         "CS0": np.stack([c.controller.init() for c in cs]),
-        "kinds": (int(s0.model), int(c0.controller.kind), int(c0.reference.kind), c0.alloc_scheme, c0.n_sub),
+        "MOCAP": mocap, "MOCAP_ROWS": mocap_rows,
+        "MOCAP_EVERY": np.array([c.mocap_every for c in cs], dtype=np.int64),
+        "kinds": (int(s0.model), int(c0.controller.kind), int(c0.reference.kind), c0.alloc_scheme, c0.n_sub,
+                  bool(s0.effects.on)),
     }
+    if s0.effects.on:
+        rotors = stack_rotors([rotor_inputs(s.plant) for s in setups])
+        fx, fx_rows = stack_effects([s.effects.arrays() for s in setups])
+        arrays.update({f"rotors.{k}": v for k, v in zip(Rotors._fields, rotors)})
+        arrays.update({f"fx.{k}": v for k, v in zip(EffectsArrays._fields, fx)})
+        arrays["FX_ROWS"] = fx_rows
+    return arrays
 
 
 def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: str = "rk4"):
-    """Run :func:`fly_closed_batch` on packed arrays; returns its :class:`BatchOutputs`, with the status
-    of a completed vehicle whose largest position error is beyond its envelope bound set to DIVERGED
+    """Run :func:`fly_closed_batch` (or :func:`fly_closed_effects_batch` when the packed vehicles have
+    the optional effects) on packed arrays; returns its :class:`BatchOutputs`, with the status of a
+    completed vehicle whose largest position error is beyond its envelope bound set to DIVERGED
     (as :func:`quadsim.sim.fly.fly` does for a single run)."""
-    model, ctrl_kind, ref_kind, alloc, n_sub = arrays["kinds"]
+    model, ctrl_kind, ref_kind, alloc, n_sub, effects_on = arrays["kinds"]
     n, nx = arrays["X0"].shape
     n_rot = arrays["PALLOC"].shape[1]
     out = BatchOutputs(np.empty((n, nx)), np.empty((n, n_rot)), np.empty(n, dtype=np.int64),
                        np.empty(n, dtype=np.int64), np.empty((n, len(BATCH_METRICS) + 1)))
-    fly_closed_batch(plant_arrays(model, arrays["PV"], arrays["MIX"]), arrays["X0"],
-                     Timing(kernel_stages(FIXED_STEP[integrator]), t_grid, n_sub),
-                     controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"]),
-                     reference_arrays(ref_kind, arrays["REFP"]),
-                     AllocationInputs(alloc, arrays["PALLOC"], arrays["W2MIN"], arrays["W2MAX"]), out)
+    plants = plant_arrays(model, arrays["PV"], arrays["MIX"])
+    args = (arrays["X0"], Timing(kernel_stages(FIXED_STEP[integrator]), t_grid, n_sub),
+            controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"]), reference_arrays(ref_kind, arrays["REFP"]),
+            AllocationInputs(alloc, arrays["PALLOC"], arrays["W2MIN"], arrays["W2MAX"]),
+            MocapBatch(arrays["MOCAP"], arrays["MOCAP_ROWS"], arrays["MOCAP_EVERY"]), out)
+    if effects_on:
+        rotors = Rotors(*(arrays[f"rotors.{k}"] for k in Rotors._fields))
+        fx = EffectsArrays(*(arrays[f"fx.{k}"] for k in EffectsArrays._fields))
+        fly_closed_effects_batch(plants, rotors, fx, arrays["FX_ROWS"], *args)
+    else:
+        fly_closed_batch(plants, *args)
     out.status[(out.status == _COMPLETED) & (out.FIG[:, 1] > out.FIG[:, 3])] = _DIVERGED
     return out
 
 
+def batch_groups(setups: Sequence[Setup]) -> list[np.ndarray]:
+    """Indices of the setups that fly in one kernel call: the papers' plant, and the effects plant
+    with and without motor states (a different state size), in order of first appearance."""
+    keys = [(bool(s.effects.on), bool(s.effects.motor_states)) for s in setups]
+    return [np.array([i for i, k in enumerate(keys) if k == key]) for key in dict.fromkeys(keys)]
+
+
 def fly_closed_setups(setups: Sequence[Setup]) -> ClosedBatchResult:
-    """Fly N closed-loop setups as one batch (same grid, kinds and rotor count; the papers' plant:
-    :func:`quadsim.run.simulate_closed_batch` checks this and names the offending scenario)."""
+    """Fly N closed-loop setups as one batch (same grid, kinds and rotor count:
+    :func:`quadsim.run.simulate_closed_batch` checks this and names the offending scenario).
+
+    Vehicles with and without the optional effects, or with and without motor states, fly in
+    separate kernel calls (:func:`batch_groups`), each vehicle through its single run's kernel;
+    the rows of the result are in the order of ``setups``.
+    """
     s0 = setups[0]
-    XF, OMF, status, last, FIG = run_packed(pack_setups(setups), s0.t_grid, s0.integrator)
-    stop_time = s0.t_grid[last]
-    final = trajectory_table(stop_time, XF, s0.model, OMF, s0.frame)
-    return ClosedBatchResult(columns=column_names(OMF.shape[1]), final=final, status=status, stop_time=stop_time,
+    n, n_rot = len(setups), s0.control.P_alloc.shape[0]
+    columns = column_names(n_rot)
+    final = np.empty((n, len(columns)))
+    status = np.empty(n, dtype=np.int64)
+    stop_time = np.empty(n)
+    FIG = np.empty((n, len(BATCH_METRICS) + 1))
+    for idx in batch_groups(setups):
+        XF, OMF, status[idx], last, FIG[idx] = run_packed(pack_setups([setups[i] for i in idx]), s0.t_grid,
+                                                          s0.integrator)
+        stop_time[idx] = s0.t_grid[last]
+        final[idx] = trajectory_table(stop_time[idx], XF, s0.model, OMF, s0.frame)
+    return ClosedBatchResult(columns=columns, final=final, status=status, stop_time=stop_time,
                              metrics={k: FIG[:, j] for j, k in enumerate(BATCH_METRICS)})

@@ -80,11 +80,8 @@ def test_effects_plant_with_everything_zero_equals_the_papers_plant(name):
     np.testing.assert_array_equal(X1, X0)
 
 
-def test_batch_kernels_refuse_effects_with_a_clear_error():
+def test_open_loop_batch_refuses_effects_with_a_clear_error():
+    # (the closed-loop batch flies them: tests/sim/test_closed_batch_effects.py)
     s = quadsim.load_scenario("payload-drop")
     with pytest.raises(quadsim.ScenarioError, match="optional physics"):
         quadsim.simulate_batch([s])
-    from quadsim.run import simulate_closed_batch
-
-    with pytest.raises(quadsim.ScenarioError, match="optional physics"):
-        simulate_closed_batch([quadsim.load_scenario("payload-drop-geometric")])
