@@ -91,21 +91,37 @@ def case_open_loop_rk4(n: int, steps: int, repeats: int) -> tuple[float, str]:
 
 #: Closed-loop cases: the Crazyflie figure-8 scenarios (1 kHz physics, 500 Hz control).
 CLOSED_LOOP_SCENARIO = {"pid": "figure8-pid", "geometric": "figure8-geometric"}
+#: The effects of the closed-loop effects case: first-order motors, a 2 m/s wind with a step and a
+#: 1-cosine gust, rotor drag (the Crazyflie K_aero of Foerster 2015: 9.1785e-7, 10.311e-7 kg/rad).
+CLOSED_LOOP_EFFECTS = {
+    "motors": {"time_constant": 0.03},
+    "aero": {"rotor_drag": [9.1785e-7, 9.1785e-7, 10.311e-7]},
+    "wind": {"velocity": [2.0, 0.0, 0.0], "steps": [{"time": 0.03, "velocity": [1.0, 0.0, 0.0]}],
+             "gusts": [{"start": 0.02, "duration": 0.05, "amplitude": [0.0, 1.5, 0.0]}]},
+}
 
 
-def case_closed_loop(kind: str, n: int, steps: int, repeats: int) -> tuple[float, str]:
+def case_closed_loop(kind: str, n: int, steps: int, repeats: int, effects: bool = False) -> tuple[float, str]:
+    import tomllib
+
     import quadsim
-    from quadsim.sim.closed_batch import pack_setups, run_packed
     from quadsim.assemble import assemble
+    from quadsim.io.scenario import builtin_text
+    from quadsim.sim.closed_batch import pack_setups, run_packed
     from quadsim.sim.closedloop import run_setup
 
-    scenario = quadsim.load_scenario(CLOSED_LOOP_SCENARIO[kind], [f"simulation.duration={steps * 1e-3!r}"])
-    setup = assemble(scenario)
+    name = CLOSED_LOOP_SCENARIO[kind]
+    data = tomllib.loads(builtin_text(name))
+    data["simulation"]["duration"] = steps * 1e-3
+    if effects:
+        data.update(CLOSED_LOOP_EFFECTS)
+    setup = assemble(quadsim.load_scenario(data))
+    what = f"{name}{' + motors, wind step and gust, rotor drag' if effects else ''}"
     if n == 1:
-        return _time(lambda: run_setup(setup), repeats), f"{CLOSED_LOOP_SCENARIO[kind]}, compiled kernel, full log"
+        return _time(lambda: run_setup(setup), repeats), f"{what}, compiled kernel, full log"
     arrays = pack_setups([setup])
     arrays = {k: (v if k == "kinds" else np.ascontiguousarray(np.repeat(v, n, axis=0))) for k, v in arrays.items()}
-    return _time(lambda: run_packed(arrays, setup.t_grid), repeats), f"{CLOSED_LOOP_SCENARIO[kind]}, batch kernel"
+    return _time(lambda: run_packed(arrays, setup.t_grid), repeats), f"{what}, batch kernel"
 
 
 def _circle_scenario(duration: float):
@@ -181,6 +197,7 @@ CASES = {
     "open_loop_rk4": case_open_loop_rk4,
     "closed_loop_pid": lambda n, s, r: case_closed_loop("pid", n, s, r),
     "closed_loop_geometric": lambda n, s, r: case_closed_loop("geometric", n, s, r),
+    "closed_loop_pid_effects": lambda n, s, r: case_closed_loop("pid", n, s, r, effects=True),
 }
 
 
@@ -275,12 +292,15 @@ def _c_reference(n_batch: int, steps_single: int, steps_batch: int) -> dict[str,
 def run(quick: bool = False, progress=None) -> list[Row]:
     """Run every case; returns the rows (the C reference rows included when gcc is present)."""
     big = 10_000 if quick else 100_000
+    moderate = 2_000 if quick else 10_000  # the closed-loop batch with effects, beside the plain one
     repeats = 3 if quick else 5
     plan = [
         ("open_loop_rk4", 1, 200_000 if quick else 2_000_000),
         ("open_loop_rk4", big, 20 if quick else 100),
         ("closed_loop_pid", 1, 20_000 if quick else 200_000),
         ("closed_loop_pid", big, 20 if quick else 100),
+        ("closed_loop_pid", moderate, 20 if quick else 100),
+        ("closed_loop_pid_effects", moderate, 20 if quick else 100),
         ("closed_loop_geometric", 1, 20_000 if quick else 200_000),
         ("closed_loop_geometric", big, 20 if quick else 100),
     ]
@@ -312,6 +332,7 @@ def run(quick: bool = False, progress=None) -> list[Row]:
 def format_table(rows: list[Row]) -> str:
     """The table `quadsim bench` prints, with each open-loop row's fraction of the C reference."""
     ref = {r.n_vehicles: r.vehicle_steps_per_s for r in rows if r.case.startswith("c_reference")}
+    plain = {r.n_vehicles: r.vehicle_steps_per_s for r in rows if r.case == "closed_loop_pid"}
     rtf = {r.case: r.steps * (1e-3 if r.case == "circle_quadsim" else 1e-2) / r.seconds
            for r in rows if r.case.startswith("circle_") and r.seconds == r.seconds}
     lines = [f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.platform()}",
@@ -320,6 +341,8 @@ def format_table(rows: list[Row]) -> str:
         ratio = ""
         if r.case == "open_loop_rk4" and r.n_vehicles in ref:
             ratio = f"{r.vehicle_steps_per_s / ref[r.n_vehicles]:.2f}x C reference; "
+        if r.case == "closed_loop_pid_effects" and r.n_vehicles in plain:
+            ratio = f"{r.vehicle_steps_per_s / plain[r.n_vehicles]:.2f}x the plain PID batch at this N; "
         if r.case in rtf:
             ratio = f"real-time factor {rtf[r.case]:.4g}"
             if r.case == "circle_quadsim" and "circle_rotorpy" in rtf:
