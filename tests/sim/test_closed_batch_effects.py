@@ -101,15 +101,27 @@ def test_batch_with_every_effect_equals_single_runs_to_the_bit():
     assert not np.array_equal(batch.final[names.index("plain")], batch.final[names.index("fault")])
 
 
-def test_batch_of_one_structure_with_seeds_and_faults_varied():
+@pytest.mark.parametrize("form", ["quaternion", "euler"])
+def test_batch_of_one_structure_with_seeds_and_faults_varied(form):
     # GIVEN a Monte Carlo over turbulence seeds and fault times (one kernel call: same effects)
     scenarios = [scenario({"seed": 10 + i, "motors": MOTORS,
                            "wind": {"velocity": [2.0, 0.0, 0.0], "turbulence": TURB},
-                           "faults": [{"rotor": 1 + i % 4, "time": 0.2 + 0.1 * i, "efficiency": 0.6}]})
+                           "faults": [{"rotor": 1 + i % 4, "time": 0.2 + 0.1 * i, "efficiency": 0.6}],
+                           "simulation": {**BASE["simulation"], "attitude_model": form}})
                  for i in range(5)]
     # THEN each row is its single run, to the bit
     batch, _ = assert_batch_equals_singles(scenarios)
     assert len({tuple(row) for row in batch.final}) == len(scenarios)
+
+
+def test_batch_row_of_a_vehicle_lost_to_a_fault_has_its_single_runs_status():
+    # GIVEN a vehicle whose rotor 1 stops at 0.1 s beside one in a gusty wind, 3 s
+    sim = {"duration": 3.0, "dt": 0.001}
+    lost = scenario({"faults": [{"rotor": 1, "time": 0.1, "efficiency": 0.0}], "simulation": sim})
+    gusty = scenario({**VEHICLES["wind-seed2"], "simulation": sim})
+    # THEN each row has its single run's status (the lost one diverged) and final state, to the bit
+    _, singles = assert_batch_equals_singles([lost, gusty])
+    assert [s.status.label for s in singles] == ["diverged", "completed"]
 
 
 def test_batch_row_order_follows_the_scenarios_across_kernel_calls():
