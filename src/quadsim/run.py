@@ -95,8 +95,11 @@ def simulate_batch(scenarios: Sequence[Scenario], log_every: int = 0) -> BatchRe
     """Simulate N open-loop scenarios as one batch (:func:`quadsim.sim.batch.fly_batch`).
 
     All scenarios must share the rotor count, ``duration``, ``dt``, the fixed-step ``integrator``,
-    the ``attitude_model`` and the ``frame``, and have a constant rotor command (``rotor_speeds``
-    or ``rotor_thrusts`` as one row, or ``hover = true``); everything else may differ.
+    the ``attitude_model`` and the ``frame``; those without optional physics need a constant rotor
+    command (``rotor_speeds`` or ``rotor_thrusts`` as one row, or ``hover = true``), those with
+    effects may have any command table (they fly :func:`quadsim.sim.batch.fly_effects_batch`, each
+    equal to its single run to the bit); everything else may differ. Events and sensor tables are
+    not kept (fly a scenario with :func:`simulate` for them).
 
     Parameters
     ----------
@@ -108,13 +111,10 @@ def simulate_batch(scenarios: Sequence[Scenario], log_every: int = 0) -> BatchRe
     _same(scenarios, ("duration", "dt", "integrator", "attitude_model", "frame"))
     setups = []
     for j, s in enumerate(scenarios):
-        if s.effects:  # the SoA batch kernel integrates the papers' plant only (docs/physics.md)
-            raise ScenarioError(f"scenarios[{j}]", "the open-loop batch does not support the optional physics "
-                                                  f"({', '.join(s.effects)}); use quadsim.simulate per scenario")
         if s.closed_loop:
             raise ScenarioError(f"scenarios[{j}]", "is closed loop; use quadsim.simulate_closed_batch")
         setup = assemble(s)
-        if setup.command.times.shape[0] != 1:
+        if setup.command.times.shape[0] != 1 and not setup.effects.on:  # the SoA kernel's constant wrench
             raise ScenarioError(f"scenarios[{j}].input", "a batch needs a constant rotor command (one row)")
         setups.append(setup)
     return fly_batch(setups, log_every)

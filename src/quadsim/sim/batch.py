@@ -3,21 +3,32 @@
 The batch kernel (:func:`quadsim.integrate.batch.integrate_batch`) integrates every vehicle with
 the same fixed step and horizon; parameters, initial states and rotor commands differ per
 vehicle. A batch of N gives the same numbers as N single runs (tested).
+
+Vehicles with the optional effects fly :func:`fly_effects_batch` instead: one vehicle per thread
+(``prange``), each through the single run's effects integrator
+(:func:`quadsim.integrate.fixed.integrate_effects`) with its own stacked inputs (effects tables and
+command table padded, each vehicle handed only its own rows), so each equals its single run to the
+bit; its trajectory lives only while it flies.
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit, prange
 
 from quadsim.integrate.batch import integrate_batch
+from quadsim.integrate.fixed import integrate_effects
 from quadsim.integrate.rk import kernel_stages
 from quadsim.integrate.tableau import FIXED_STEP
-from quadsim.model.dynamics import body_wrench
-from quadsim.model.inputs import InputKind
+from quadsim.model.dynamics import EffectsWork, body_wrench
+from quadsim.model.effects import stack_effects
+from quadsim.model.inputs import InputKind, rotor_speeds_at
 from quadsim.model.params import PV_SIZE
+from quadsim.model.plant import Command, effects_plant_row, plant_arrays, rotor_inputs, stack_rotors
 from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.result import column_names
@@ -85,11 +96,14 @@ def integrate_batch_arrays(model: AttitudeModel, integrator: str, X0: np.ndarray
 
 
 def fly_batch(setups: Sequence[Setup], log_every: int = 0) -> BatchResult:
-    """Fly N open-loop setups as one batch (the SoA kernel, the papers' plant).
+    """Fly N open-loop setups as one batch.
 
     The setups must share the grid, the fixed-step integrator, the attitude form, the frame and
-    the rotor count, and have a constant rotor command and no optional physics
-    (:func:`quadsim.run.simulate_batch` checks this and names the offending scenario).
+    the rotor count (:func:`quadsim.run.simulate_batch` checks this and names the offending
+    scenario). Those without optional physics need a constant rotor command and fly the SoA
+    kernel (the papers' plant); those with effects (any command table) fly
+    :func:`fly_effects_batch`, with and without motor states in separate calls. Rows are in the
+    order of ``setups``.
 
     Parameters
     ----------
@@ -98,6 +112,27 @@ def fly_batch(setups: Sequence[Setup], log_every: int = 0) -> BatchResult:
     log_every : int
         Keep every ``log_every``-th state (0: final states only).
     """
+    first = setups[0]
+    n, n_rot = len(setups), first.plant.rotors.n
+    columns = column_names(n_rot)
+    final = np.empty((n, len(columns)))
+    status = np.empty(n, dtype=np.int64)
+    stop_time = np.empty(n)
+    t = first.t_grid
+    log_t = t[::log_every] if log_every > 0 else None
+    log = np.empty((len(log_t), n, len(columns))) if log_every > 0 else None
+    keys = [(bool(s.effects.on), bool(s.effects.motor_states)) for s in setups]
+    for key in dict.fromkeys(keys):
+        idx = np.array([i for i, k in enumerate(keys) if k == key])
+        group = [setups[i] for i in idx]
+        final[idx], status[idx], stop_time[idx], group_log = (_fly_effects if key[0] else _fly_plain)(group, log_every)
+        if log is not None:
+            log[:, idx] = group_log
+    return BatchResult(columns=columns, final=final, status=status, stop_time=stop_time, log_t=log_t, log=log)
+
+
+def _fly_plain(setups: Sequence[Setup], log_every: int):
+    """The SoA kernel on setups without effects: (final, status, stop time, log (n_log, N, ncols) or None)."""
     first = setups[0]
     model = first.model
     n = len(setups)
@@ -120,10 +155,91 @@ def fly_batch(setups: Sequence[Setup], log_every: int = 0) -> BatchResult:
     frame = first.frame
     stop_time = t[stop]
     final = trajectory_table(stop_time, np.ascontiguousarray(X.T), model, omega, frame)
-    log_t = log = None
+    log = None
     if LOG is not None:
         log_t = t[np.arange(LOG.shape[0]) * log_every]
         log = np.stack([trajectory_table(np.full(n, log_t[r]), np.ascontiguousarray(LOG[r].T), model, omega, frame)
                         for r in range(LOG.shape[0])])
-    return BatchResult(columns=column_names(n_rot), final=final, status=status, stop_time=stop_time,
-                       log_t=log_t, log=log)
+    return final, status, stop_time, log
+
+
+class CommandBatch(NamedTuple):
+    """N rotor command tables (:class:`~quadsim.model.plant.Command`) stacked, zero-padded."""
+
+    times: np.ndarray  # (N, K_max) row times [s]
+    values: np.ndarray  # (N, K_max, n_rot) rotor speeds [rad/s] or thrusts [N]
+    kind: np.ndarray  # (N,) int64 InputKind codes
+    rows: np.ndarray  # (N,) int64 rows of vehicle i's table
+
+
+@njit(cache=True)
+def command_row(cmds, i: int) -> Command:
+    """Vehicle ``i``'s :class:`~quadsim.model.plant.Command`: its own rows only."""
+    k = cmds.rows[i]
+    return Command(cmds.times[i, :k], cmds.values[i, :k], cmds.kind[i])
+
+
+@njit(cache=True, parallel=True)
+def fly_effects_batch(stages, plants, rotors, fx, fx_rows, cmds, X0, t_grid, log_every, XF, LOG, status, last) -> None:
+    """Fly N vehicles open loop with the optional effects, each through
+    :func:`~quadsim.integrate.fixed.integrate_effects` over the whole grid (its single run's kernel).
+
+    ``plants``, ``rotors``, ``fx``, ``fx_rows`` the stacked effects plant (as
+    :func:`quadsim.sim.closed_batch.fly_closed_effects_batch`), ``cmds`` a :class:`CommandBatch`,
+    ``X0`` (N, nx) initial states (motor speeds after the rigid-body states when they are states).
+    Fills ``XF`` (N, nx) with each vehicle's last valid state, ``status`` and ``last`` (its last
+    valid row), and with ``log_every`` > 0 ``LOG`` (n_log, N, nx) with every ``log_every``-th row
+    (NaN after the last valid row).
+    """
+    n_veh, nx = X0.shape
+    n = t_grid.shape[0] - 1
+    n_rot = cmds.values.shape[2]
+    for i in prange(n_veh):
+        X = np.empty((n + 1, nx))
+        for k in range(nx):
+            X[0, k] = X0[i, k]
+        work = EffectsWork(np.empty(PV_SIZE), np.empty((3, n_rot)))
+        code, l = integrate_effects(stages, effects_plant_row(plants, rotors, fx, fx_rows, i), command_row(cmds, i),
+                                    work, t_grid, X, 0, n)
+        status[i] = code
+        last[i] = l
+        for k in range(nx):
+            XF[i, k] = X[l, k]
+        if log_every > 0:
+            for r in range(LOG.shape[0]):
+                j = r * log_every
+                for k in range(nx):
+                    LOG[r, i, k] = X[j, k] if j <= l else np.nan
+
+
+def _fly_effects(setups: Sequence[Setup], log_every: int):
+    """:func:`fly_effects_batch` on setups with effects (one state size): as :func:`_fly_plain`."""
+    first = setups[0]
+    model, frame, t = first.model, first.frame, first.t_grid
+    n, nb, n_rot = len(setups), state_size(first.model), first.plant.rotors.n
+    X0 = np.stack([s.x0 for s in setups])
+    rows = np.array([s.command.times.shape[0] for s in setups], dtype=np.int64)
+    cmds = CommandBatch(np.zeros((n, rows.max())), np.zeros((n, rows.max(), n_rot)),
+                        np.array([int(s.command.kind) for s in setups], dtype=np.int64), rows)
+    for i, s in enumerate(setups):
+        cmds.times[i, : rows[i]] = s.command.times
+        cmds.values[i, : rows[i]] = s.command.values
+    fx, fx_rows = stack_effects([s.effects.arrays() for s in setups])
+    plants = plant_arrays(model, np.stack([s.plant.pvec for s in setups]),
+                          np.stack([np.ascontiguousarray(s.plant.rotors.mixer) for s in setups]))
+    n_log = (len(t) - 1) // log_every + 1 if log_every > 0 else 0
+    XF, LOG = np.empty(X0.shape), np.empty((n_log, n, X0.shape[1]))
+    status, last = np.empty(n, dtype=np.int64), np.empty(n, dtype=np.int64)
+    rotors = stack_rotors([rotor_inputs(s.plant) for s in setups])
+    fly_effects_batch(kernel_stages(FIXED_STEP[first.integrator]), plants, rotors, fx, fx_rows, cmds, X0, t,
+                      int(log_every), XF, LOG, status, last)
+
+    def table(times: np.ndarray, X: np.ndarray) -> np.ndarray:  # rotor speeds as a single run's result
+        omega = (X[:, nb:] if X.shape[1] > nb else
+                 np.concatenate([rotor_speeds_at(s.command, s.plant.rotors.k_F, times[i:i + 1])
+                                 for i, s in enumerate(setups)]))
+        return trajectory_table(times, X[:, :nb], model, np.ascontiguousarray(omega), frame)
+
+    stop_time = t[last]
+    log = np.stack([table(np.full(n, t[r * log_every]), LOG[r]) for r in range(n_log)]) if n_log else None
+    return table(stop_time, XF), status, stop_time, log

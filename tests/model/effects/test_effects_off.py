@@ -78,10 +78,3 @@ def test_effects_plant_with_everything_zero_equals_the_papers_plant(name):
     on = Effects(EP=on.EP, WIND_EV=on.WIND_EV, TURB=on.TURB, DROPS=on.DROPS, FAULTS=on.FAULTS, on=True)
     _, X1, _ = simulate_open_loop(p, x0, model, cmd, t, "rk4", effects=on)
     np.testing.assert_array_equal(X1, X0)
-
-
-def test_open_loop_batch_refuses_effects_with_a_clear_error():
-    # (the closed-loop batch flies them: tests/sim/test_closed_batch_effects.py)
-    s = quadsim.load_scenario("payload-drop")
-    with pytest.raises(quadsim.ScenarioError, match="optional physics"):
-        quadsim.simulate_batch([s])
