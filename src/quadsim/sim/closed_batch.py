@@ -1,8 +1,14 @@
 """Batched closed-loop flight: N vehicles, each its own plant, controller gains, reference and
 initial state, parallel over cores (``numba.prange``), the single-vehicle kernel per vehicle.
 
-Every vehicle runs :func:`quadsim.sim.closedloop.fly_closed_kernel` (the papers' plant), the same compiled code as a
-single closed-loop run, so a batch of N gives the same numbers as N single runs (tested). The
+Every vehicle runs the compiled code of its single closed-loop run: :func:`fly_closed_batch`
+calls :func:`quadsim.sim.closedloop.fly_closed_kernel` (the papers' plant),
+:func:`fly_closed_effects_batch` :func:`quadsim.sim.closedloop.fly_closed_effects_rows` (the
+optional effects: motors, drag, wind, turbulence, ground, mass change, faults), both with the
+vehicle's own motion-capture feed, so a batch of N gives the same numbers as N single runs, to
+the bit (tested). Tables whose size differs between vehicles (wind events, turbulence samples,
+drops, faults, mocap samples) are stacked zero-padded and each vehicle is handed only its own
+rows (:func:`quadsim.model.effects.effects_row`, :func:`mocap_row`). The
 batch keeps the final state and the tracking figures of each vehicle (RMS and max position error,
 max tilt) computed from its log, which lives only while that vehicle flies: memory per vehicle
 is its inputs and outputs, not its trajectory.
@@ -173,7 +179,11 @@ def fly_closed_effects_batch(plants, rotors, fx, fx_rows, X0, timing, ctrls, ref
 
 @dataclass(frozen=True, kw_only=True)
 class ClosedBatchResult:
-    """Final states and tracking figures of N closed-loop vehicles (columns as a trajectory)."""
+    """Final states and tracking figures of N closed-loop vehicles (columns as a trajectory).
+
+    ``status`` holds each single run's RunStatus code (a crash on the ground is an event, not a
+    status); the event log and the sensor tables of a single run are not kept.
+    """
 
     columns: tuple[str, ...]
     final: np.ndarray = field(repr=False)
