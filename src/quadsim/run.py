@@ -95,8 +95,11 @@ def simulate_batch(scenarios: Sequence[Scenario], log_every: int = 0) -> BatchRe
     """Simulate N open-loop scenarios as one batch (:func:`quadsim.sim.batch.fly_batch`).
 
     All scenarios must share the rotor count, ``duration``, ``dt``, the fixed-step ``integrator``,
-    the ``attitude_model`` and the ``frame``, and have a constant rotor command (``rotor_speeds``
-    or ``rotor_thrusts`` as one row, or ``hover = true``); everything else may differ.
+    the ``attitude_model`` and the ``frame``; those without optional physics need a constant rotor
+    command (``rotor_speeds`` or ``rotor_thrusts`` as one row, or ``hover = true``), those with
+    effects may have any command table (they fly :func:`quadsim.sim.batch.fly_effects_batch`, each
+    equal to its single run to the bit); everything else may differ. Events and sensor tables are
+    not kept (fly a scenario with :func:`simulate` for them).
 
     Parameters
     ----------
@@ -108,13 +111,10 @@ def simulate_batch(scenarios: Sequence[Scenario], log_every: int = 0) -> BatchRe
     _same(scenarios, ("duration", "dt", "integrator", "attitude_model", "frame"))
     setups = []
     for j, s in enumerate(scenarios):
-        if s.effects:  # the SoA batch kernel integrates the papers' plant only (docs/physics.md)
-            raise ScenarioError(f"scenarios[{j}]", "the open-loop batch does not support the optional physics "
-                                                  f"({', '.join(s.effects)}); use quadsim.simulate per scenario")
         if s.closed_loop:
             raise ScenarioError(f"scenarios[{j}]", "is closed loop; use quadsim.simulate_closed_batch")
         setup = assemble(s)
-        if setup.command.times.shape[0] != 1:
+        if setup.command.times.shape[0] != 1 and not setup.effects.on:  # the SoA kernel's constant wrench
             raise ScenarioError(f"scenarios[{j}].input", "a batch needs a constant rotor command (one row)")
         setups.append(setup)
     return fly_batch(setups, log_every)
@@ -125,7 +125,17 @@ def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
 
     They must share the grid (``duration``, ``dt``), ``integrator``, ``attitude_model``, ``frame``,
     the controller type and rate, the reference type (and its packed size), the allocation scheme
-    and the rotor count; gains, vehicles, references and initial states may differ.
+    and the rotor count; gains, vehicles, references and initial states may differ, and so may the
+    optional physics: motors, drag, wind (steps, gusts, seeded turbulence), ground contact, mass
+    change, rotor faults and a motion-capture feed to the controller, each vehicle with its own
+    (vehicles with motor dynamics fly in one kernel call, the others in another; every vehicle
+    gives its single run's final state to the bit).
+
+    The batch keeps per vehicle the final state, the status, the stop time and the tracking
+    figures (:data:`~quadsim.sim.closed_batch.BATCH_METRICS`); the event log (touchdowns, crashes,
+    drops, faults) and the sensor tables of a single run are not kept (fly the scenario with
+    :func:`simulate` for them). A crash is an event, not a status: its row has the status of its
+    single run (``completed``, or ``diverged`` beyond the envelope).
     """
     if not scenarios:
         raise ScenarioError("scenarios", "the batch is empty")
@@ -133,10 +143,6 @@ def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
         if not s.closed_loop:
             raise ScenarioError(f"scenarios[{j}]", "is open loop; use quadsim.simulate_batch")
     setups = [assemble(s) for s in scenarios]
-    for j, s in enumerate(setups):  # the batch kernel flies the papers' plant only (docs/physics.md)
-        if s.effects.on or s.control.mocap.shape[0]:
-            raise ScenarioError(f"scenarios[{j}]", "a closed-loop batch does not support the optional physics "
-                                                  f"({', '.join(s.effects.labels or ('sensors',))}); run it singly")
     s0, c0 = setups[0], setups[0].control
     for j, s in enumerate(setups):
         c = s.control

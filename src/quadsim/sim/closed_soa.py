@@ -42,7 +42,7 @@ _COMPLETED = int(RunStatus.COMPLETED)
 _DIVERGED = int(RunStatus.DIVERGED)
 _SINGULAR = int(RunStatus.SINGULAR)
 
-#: Columns of the figures ``FIG`` (N, 4): the batch metrics, then the envelope bound [m].
+#: Columns of the figures ``FIG`` (N, 4): the batch metrics, then the envelope bound [m]
 SOA_FIGURES = ("rms_position_error", "max_position_error", "max_tilt_deg", "envelope_bound")
 
 
