@@ -148,7 +148,7 @@ def test_bench_effects_row_flies_the_effects_batch_and_prints_its_ratio_to_the_p
     from quadsim.benchmark import Row, case_closed_loop, format_table
 
     seconds, note = case_closed_loop("pid", 3, 20, 1, effects=True)
-    assert seconds > 0 and note == "figure8-pid + motors, wind step and gust, rotor drag, batch kernel"
+    assert seconds > 0 and note == "figure8-pid + motors, wind step and gust, rotor drag, one vehicle per thread (effects)"
     rows = [Row("closed_loop_pid", 3, 20, 1.0, 60.0, 1.0, "plain"),
             Row("closed_loop_pid_effects", 3, 20, 4.0, 15.0, 1.0, note)]
     assert "0.25x the plain PID batch at this N" in format_table(rows).splitlines()[-1]
