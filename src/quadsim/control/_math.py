@@ -113,18 +113,30 @@ def attitude_and_world_velocity(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 
 @njit(cache=True, error_model="numpy")
+def attitude_and_world_velocity_into(x: np.ndarray, R: np.ndarray, v_W: np.ndarray) -> None:
+    """:func:`attitude_and_world_velocity` into given arrays ``R`` (3, 3) and ``v_W`` (3,)."""
+    rot_from_quat(x[Q_WB], R)
+    matvec(R, x[V_B], v_W)
+
+
+@njit(cache=True, error_model="numpy")
 def body_torque(J: np.ndarray, alpha: np.ndarray, w: np.ndarray, wrench: np.ndarray) -> None:
     r"""Torque for a wanted angular acceleration, with the gyroscopic term cancelled:
     :math:`\tau = J\alpha + \omega\times J\omega` (spec section 2 solved for :math:`\tau`),
-    written into ``wrench[1:4]``. ``J`` is the flat (9,) inertia [kg m^2]."""
-    tau = np.empty(3)
-    flat_matvec(J, alpha, tau)
-    Jw = np.empty(3)
-    flat_matvec(J, w, Jw)
-    gyro = np.empty(3)
-    cross(w, Jw, gyro)
-    for i in range(3):
-        wrench[1 + i] = tau[i] + gyro[i]
+    written into ``wrench[1:4]``. ``J`` is the flat (9,) inertia [kg m^2].
+
+    Written in scalars (no temporary arrays: each costs a heap allocation per controller update),
+    with the operations of :func:`flat_matvec` and :func:`cross` in their order.
+    """
+    t0 = J[0] * alpha[0] + J[1] * alpha[1] + J[2] * alpha[2]  # J alpha
+    t1 = J[3] * alpha[0] + J[4] * alpha[1] + J[5] * alpha[2]
+    t2 = J[6] * alpha[0] + J[7] * alpha[1] + J[8] * alpha[2]
+    j0 = J[0] * w[0] + J[1] * w[1] + J[2] * w[2]  # J w
+    j1 = J[3] * w[0] + J[4] * w[1] + J[5] * w[2]
+    j2 = J[6] * w[0] + J[7] * w[1] + J[8] * w[2]
+    wrench[1] = t0 + (w[1] * j2 - w[2] * j1)  # + w x J w
+    wrench[2] = t1 + (w[2] * j0 - w[0] * j2)
+    wrench[3] = t2 + (w[0] * j1 - w[1] * j0)
 
 
 @njit(cache=True, error_model="numpy")
@@ -136,24 +148,29 @@ def desired_rotation(b3: np.ndarray, yaw: float, R_d: np.ndarray) -> float:
     \mathbf b_2\ \mathbf b_3]` (Lee, Leok & McClamroch 2010, NED form). Returns
     :math:`\lVert\mathbf b_3\times\mathbf b_{1c}\rVert`; when it vanishes (thrust axis horizontal
     along the heading) the heading is replaced by the one 90 deg to its right.
+
+    Written in scalars (no temporary arrays), with the operations of :func:`cross` and :func:`norm3`
+    in their order.
     """
-    c = np.empty(3)
-    c[0], c[1], c[2] = math.cos(yaw), math.sin(yaw), 0.0
-    b2 = np.empty(3)
-    cross(b3, c, b2)
-    n = norm3(b2)
+    c0, c1, c2 = math.cos(yaw), math.sin(yaw), 0.0
+    b20 = b3[1] * c2 - b3[2] * c1  # b3 x c
+    b21 = b3[2] * c0 - b3[0] * c2
+    b22 = b3[0] * c1 - b3[1] * c0
+    n = math.sqrt(b20 * b20 + b21 * b21 + b22 * b22)
     if n < 1e-9:
-        c[0], c[1] = -math.sin(yaw), math.cos(yaw)
-        cross(b3, c, b2)
-        n = norm3(b2)
-    for i in range(3):
-        b2[i] /= n
-    b1 = np.empty(3)
-    cross(b2, b3, b1)
-    for i in range(3):
-        R_d[i, 0] = b1[i]
-        R_d[i, 1] = b2[i]
-        R_d[i, 2] = b3[i]
+        c0, c1 = -math.sin(yaw), math.cos(yaw)
+        b20 = b3[1] * c2 - b3[2] * c1
+        b21 = b3[2] * c0 - b3[0] * c2
+        b22 = b3[0] * c1 - b3[1] * c0
+        n = math.sqrt(b20 * b20 + b21 * b21 + b22 * b22)
+    b20 /= n
+    b21 /= n
+    b22 /= n
+    R_d[0, 0] = b21 * b3[2] - b22 * b3[1]  # b1 = b2 x b3
+    R_d[1, 0] = b22 * b3[0] - b20 * b3[2]
+    R_d[2, 0] = b20 * b3[1] - b21 * b3[0]
+    R_d[0, 1], R_d[1, 1], R_d[2, 1] = b20, b21, b22
+    R_d[0, 2], R_d[1, 2], R_d[2, 2] = b3[0], b3[1], b3[2]
     return n
 
 

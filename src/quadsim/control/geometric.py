@@ -42,7 +42,7 @@ import math
 import numpy as np
 from numba import njit
 
-from quadsim.control._math import (attitude_and_world_velocity, body_torque, clamp, cross, desired_rotation, dot3,
+from quadsim.control._math import (attitude_and_world_velocity_into, body_torque, clamp, cross, desired_rotation, dot3,
                                    matTvec, matvec, norm3, quat_conj_mul, quat_from_rot)
 from quadsim.control.layout import CS_INT_A, CS_SAT, G_DT, G_GRAV, G_HEAD, G_J, G_MASS, G_TMAX, G_TMIN
 from quadsim.model.state import I_P, Q_WB, W_B_QUAT
@@ -81,44 +81,48 @@ def flat_rates(ref: np.ndarray, R_c: np.ndarray, F: float, w_c: np.ndarray, wdot
     j = ref[REF_JERK]
     s = ref[REF_SNAP]
     psi, dpsi, ddpsi = ref[REF_YAW], ref[REF_YAWRATE], ref[REF_YAWACC]
-    b1 = np.empty(3)
-    b2 = np.empty(3)
-    b3 = np.empty(3)
+    ws = np.empty(45)  # one scratch block for the temporary vectors (views below), not 15 allocations
+    b1 = ws[0:3]
+    b2 = ws[3:6]
+    b3 = ws[6:9]
     for i in range(3):
         b1[i], b2[i], b3[i] = R_c[i, 0], R_c[i, 1], R_c[i, 2]
     p = dot3(j, b2) / F
     q = -dot3(j, b1) / F
     Fd = -dot3(j, b3)
-    db3 = np.empty(3)
+    db3 = ws[9:12]
     for i in range(3):
         db3[i] = q * b1[i] - p * b2[i]
     Fdd = -(dot3(s, b3) + dot3(j, db3))
-    ddb3 = np.empty(3)
+    ddb3 = ws[12:15]
     for i in range(3):
         ddb3[i] = -(s[i] + Fdd * b3[i] + 2.0 * Fd * db3[i]) / F
     cy, sy = math.cos(psi), math.sin(psi)
-    c = np.array([cy, sy, 0.0])
-    dc = np.array([-sy * dpsi, cy * dpsi, 0.0])
-    ddc = np.array([-sy * ddpsi - cy * dpsi * dpsi, cy * ddpsi - sy * dpsi * dpsi, 0.0])
-    n = np.empty(3)
+    c = ws[15:18]
+    dc = ws[18:21]
+    ddc = ws[21:24]
+    c[0], c[1], c[2] = cy, sy, 0.0
+    dc[0], dc[1], dc[2] = -sy * dpsi, cy * dpsi, 0.0
+    ddc[0], ddc[1], ddc[2] = -sy * ddpsi - cy * dpsi * dpsi, cy * ddpsi - sy * dpsi * dpsi, 0.0
+    n = ws[24:27]
     cross(b3, c, n)
     nn = norm3(n)
-    t1 = np.empty(3)
-    t2 = np.empty(3)
-    dn = np.empty(3)
+    t1 = ws[27:30]
+    t2 = ws[30:33]
+    dn = ws[33:36]
     cross(db3, c, t1)
     cross(b3, dc, t2)
     for i in range(3):
         dn[i] = t1[i] + t2[i]
-    ddn = np.empty(3)
-    t3 = np.empty(3)
+    ddn = ws[36:39]
+    t3 = ws[39:42]
     cross(ddb3, c, t1)
     cross(db3, dc, t2)
     cross(b3, ddc, t3)
     for i in range(3):
         ddn[i] = t1[i] + 2.0 * t2[i] + t3[i]
     r = -dot3(dn, b1) / nn
-    db1 = np.empty(3)
+    db1 = ws[42:45]
     for i in range(3):
         db1[i] = r * b2[i] - q * b3[i]
     rd = -(dot3(ddn, b1) + dot3(dn, db1)) / nn + dot3(dn, b1) * dot3(dn, b2) / (nn * nn)
@@ -150,10 +154,13 @@ def geometric_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: 
     """
     m, grav, dt = g[G_MASS], g[G_GRAV], g[G_DT]
     J = g[G_J]
-    R, v_W = attitude_and_world_velocity(x)
+    ws = np.empty(68)  # one scratch block for the temporary vectors (views below), not 18 allocations
+    R = ws[0:9].reshape((3, 3))
+    v_W = ws[9:12]
+    attitude_and_world_velocity_into(x, R, v_W)
     w = x[W_B_QUAT]
     eI = cs[CS_INT_A]
-    A = np.empty(3)
+    A = ws[12:15]
     for i in range(3):
         ex = x[I_P + i] - ref[REF_POS.start + i]
         ev = v_W[i] - ref[REF_VEL.start + i]
@@ -166,7 +173,7 @@ def geometric_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: 
         A[i] = ref[REF_ACC.start + i] - g[GE_KX.start + i] * ex - g[GE_KV.start + i] * ev - ki * eI[i]
     A[2] -= grav
     nA = norm3(A)
-    b3c = np.empty(3)
+    b3c = ws[15:18]
     if nA < A_MIN:
         for i in range(3):
             b3c[i] = R[i, 2]
@@ -174,27 +181,27 @@ def geometric_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: 
     else:
         for i in range(3):
             b3c[i] = -A[i] / nA
-    R_c = np.empty((3, 3))
+    R_c = ws[18:27].reshape((3, 3))
     desired_rotation(b3c, ref[REF_YAW], R_c)
     f = -m * (A[0] * R[0, 2] + A[1] * R[1, 2] + A[2] * R[2, 2])
     wrench[0] = clamp(f, g[G_TMIN], g[G_TMAX])
 
-    w_c = np.empty(3)
-    wdot_c = np.empty(3)
+    w_c = ws[27:30]
+    wdot_c = ws[30:33]
     flat_rates(ref, R_c, nA, w_c, wdot_c)
 
     # attitude error e_R
-    e_R = np.empty(3)
+    e_R = ws[33:36]
     if g[GE_ERR] > 0.5:
-        q_c = np.empty(4)
+        q_c = ws[36:40]
         quat_from_rot(R_c, q_c)
-        q_e = np.empty(4)
+        q_e = ws[40:44]
         quat_conj_mul(q_c, x[Q_WB], q_e)
         sgn = 1.0 if q_e[0] >= 0.0 else -1.0
         for i in range(3):
             e_R[i] = 2.0 * sgn * q_e[1 + i]
     else:
-        E = np.empty((3, 3))  # R_c^T R
+        E = ws[44:53].reshape((3, 3))  # R_c^T R
         for i in range(3):
             for k in range(3):
                 E[i, k] = R_c[0, i] * R[0, k] + R_c[1, i] * R[1, k] + R_c[2, i] * R[2, k]
@@ -202,15 +209,15 @@ def geometric_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: 
         e_R[1] = 0.5 * (E[0, 2] - E[2, 0])
         e_R[2] = 0.5 * (E[1, 0] - E[0, 1])
     # R^T R_c w_c and R^T R_c wdot_c
-    tmp = np.empty(3)
-    wcb = np.empty(3)
-    wdcb = np.empty(3)
+    tmp = ws[53:56]
+    wcb = ws[56:59]
+    wdcb = ws[59:62]
     matvec(R_c, w_c, tmp)
     matTvec(R, tmp, wcb)
     matvec(R_c, wdot_c, tmp)
     matTvec(R, tmp, wdcb)
-    alpha = np.empty(3)
-    wxw = np.empty(3)
+    alpha = ws[62:65]
+    wxw = ws[65:68]
     cross(w, wcb, wxw)
     for i in range(3):
         e_w = w[i] - wcb[i]

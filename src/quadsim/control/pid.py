@@ -31,7 +31,7 @@ import math
 import numpy as np
 from numba import njit
 
-from quadsim.control._math import attitude_and_world_velocity, body_torque, clamp, desired_rotation, quat_conj_mul, quat_from_rot
+from quadsim.control._math import attitude_and_world_velocity_into, body_torque, clamp, desired_rotation, quat_conj_mul, quat_from_rot
 from quadsim.control.layout import (CS_INT_A, CS_INT_B, CS_PREV_A, CS_PREV_B, CS_SAT, CS_STARTED, G_DT, G_GRAV,
                                     G_HEAD, G_J, G_MASS, G_TMAX, G_TMIN)
 from quadsim.model.rotation import quat_multiply
@@ -58,6 +58,8 @@ PI_SIZE = G_HEAD + 38
 
 #: 1 + cos(angle between current and desired thrust axes) below which PX4's corner case applies.
 ANTIPARALLEL_TOL = 2e-5
+#: Size of :func:`pid_step`'s scratch block (its temporary vectors, laid out one after the other).
+_WS_SIZE = 59
 
 
 @njit(cache=True, error_model="numpy")
@@ -85,13 +87,18 @@ def pid_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
     """
     m, grav, dt = g[G_MASS], g[G_GRAV], g[G_DT]
     J = g[G_J]
-    R, v = attitude_and_world_velocity(x)
+    # one scratch block for every temporary vector (a heap allocation each would cost more than
+    # the arithmetic); the slices below are views of it
+    ws = np.empty(_WS_SIZE)
+    R = ws[0:9].reshape((3, 3))
+    v = ws[9:12]
+    attitude_and_world_velocity_into(x, R, v)
     w = x[W_B_QUAT]
     started = cs[CS_STARTED] > 0.5
     frozen = cs[CS_SAT] > 0.5
 
     # 1. position P -> velocity setpoint (with limits)
-    v_sp = np.empty(3)
+    v_sp = ws[12:15]
     for i in range(3):
         v_sp[i] = g[PI_KP.start + i] * (ref[REF_POS.start + i] - x[I_P + i]) + g[PI_FF_VEL] * ref[REF_VEL.start + i]
     vh = math.sqrt(v_sp[0] * v_sp[0] + v_sp[1] * v_sp[1])
@@ -101,7 +108,7 @@ def pid_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
     v_sp[2] = clamp(v_sp[2], -g[PI_VMAX_Z], g[PI_VMAX_Z])
 
     # 2. velocity PID -> acceleration setpoint -> thrust vector
-    a_sp = np.empty(3)
+    a_sp = ws[15:18]
     I_v = cs[CS_INT_A]
     v_prev = cs[CS_PREV_A]
     for i in range(3):
@@ -112,26 +119,26 @@ def pid_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
         dv = (v[i] - v_prev[i]) / dt if started else 0.0
         a_sp[i] = g[PI_KV.start + i] * e + I_v[i] - g[PI_KDV.start + i] * dv + g[PI_FF_ACC] * ref[REF_ACC.start + i]
         v_prev[i] = v[i]
-    F = np.empty(3)
+    F = ws[18:21]
     _thrust_vector(a_sp, m, grav, g[PI_TILT], g[G_TMIN], g[G_TMAX], F)
     nF = math.sqrt(F[0] * F[0] + F[1] * F[1] + F[2] * F[2])
-    b3d = np.empty(3)
+    b3d = ws[21:24]
     for i in range(3):
         b3d[i] = -F[i] / nF
-    R_d = np.empty((3, 3))
+    R_d = ws[24:33].reshape((3, 3))
     desired_rotation(b3d, ref[REF_YAW], R_d)
     wrench[0] = clamp(-(F[0] * R[0, 2] + F[1] * R[1, 2] + F[2] * R[2, 2]), g[G_TMIN], g[G_TMAX])
 
     # 3. attitude P on the quaternion error, roll/pitch before yaw (PX4 AttitudeControl)
     q = x[Q_WB]
-    q_d = np.empty(4)
+    q_d = ws[33:37]
     quat_from_rot(R_d, q_d)
     ez0, ez1, ez2 = R[0, 2], R[1, 2], R[2, 2]
     d = ez0 * b3d[0] + ez1 * b3d[1] + ez2 * b3d[2]
     k_rp = g[PI_KATT.start]
     yaw_w = clamp(g[PI_KATT.start + 2] / k_rp, 0.0, 1.0) if k_rp > 0.0 else 0.0
     if 1.0 + d > ANTIPARALLEL_TOL:
-        q_red_w = np.empty(4)  # shortest world rotation taking e_z to e_z,d
+        q_red_w = ws[37:41]  # shortest world rotation taking e_z to e_z,d
         q_red_w[0] = 1.0 + d
         q_red_w[1] = ez1 * b3d[2] - ez2 * b3d[1]
         q_red_w[2] = ez2 * b3d[0] - ez0 * b3d[2]
@@ -139,9 +146,9 @@ def pid_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
         nq = math.sqrt(q_red_w[0] ** 2 + q_red_w[1] ** 2 + q_red_w[2] ** 2 + q_red_w[3] ** 2)
         for i in range(4):
             q_red_w[i] /= nq
-        q_red = np.empty(4)
+        q_red = ws[41:45]
         quat_multiply(q_red_w, q, q_red)
-        q_mix = np.empty(4)
+        q_mix = ws[45:49]
         quat_conj_mul(q_red, q_d, q_mix)
         if q_mix[0] < 0.0:
             for i in range(4):
@@ -150,10 +157,10 @@ def pid_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
         a3 = math.asin(clamp(q_mix[3], -1.0, 1.0))
         q_mix[0], q_mix[1], q_mix[2], q_mix[3] = math.cos(yaw_w * a0), 0.0, 0.0, math.sin(yaw_w * a3)
         quat_multiply(q_red, q_mix, q_d)
-    q_e = np.empty(4)
+    q_e = ws[49:53]
     quat_conj_mul(q, q_d, q_e)
     sgn = 1.0 if q_e[0] >= 0.0 else -1.0
-    w_sp = np.empty(3)
+    w_sp = ws[53:56]
     for i in range(3):
         w_sp[i] = 2.0 * sgn * q_e[1 + i]
     w_sp[0] *= k_rp
@@ -166,7 +173,7 @@ def pid_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
     # 4. body-rate PID
     I_r = cs[CS_INT_B]
     w_prev = cs[CS_PREV_B]
-    alpha = np.empty(3)
+    alpha = ws[56:59]
     for i in range(3):
         e = w_sp[i] - w[i]
         if not frozen:
