@@ -103,18 +103,9 @@ def quat_conj_mul(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
 
 
 @njit(cache=True, error_model="numpy")
-def attitude_and_world_velocity(x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``R_WB`` (3, 3) from the state's quaternion and the world velocity ``v_W = R_WB v_B`` [m/s]."""
-    R = np.empty((3, 3))
-    rot_from_quat(x[Q_WB], R)
-    v_W = np.empty(3)
-    matvec(R, x[V_B], v_W)
-    return R, v_W
-
-
-@njit(cache=True, error_model="numpy")
 def attitude_and_world_velocity_into(x: np.ndarray, R: np.ndarray, v_W: np.ndarray) -> None:
-    """:func:`attitude_and_world_velocity` into given arrays ``R`` (3, 3) and ``v_W`` (3,)."""
+    """``R_WB`` (3, 3) from the state's quaternion and the world velocity ``v_W = R_WB v_B`` [m/s] (3,),
+    into the given arrays."""
     rot_from_quat(x[Q_WB], R)
     matvec(R, x[V_B], v_W)
 

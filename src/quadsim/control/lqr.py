@@ -35,7 +35,7 @@ import math
 import numpy as np
 from numba import njit
 
-from quadsim.control._math import attitude_and_world_velocity, clamp, cross, flat_matvec
+from quadsim.control._math import attitude_and_world_velocity_into, clamp, cross, flat_matvec
 from quadsim.control.layout import CS_INT_A, CS_SAT, G_DT, G_GRAV, G_HEAD, G_J, G_MASS, G_TMAX, G_TMIN
 from quadsim.model.frames import wrap_pi
 from quadsim.model.rotation import euler_from_quat
@@ -58,6 +58,11 @@ def _heading(c: float, s: float, v: np.ndarray, out: np.ndarray) -> None:
     out[2] = v[2]
 
 
+#: :func:`lqr_step`'s scratch block: its temporary vectors one after the other, the error vector last.
+_WS_E = 46
+_WS_SIZE = _WS_E + NE_LQR
+
+
 @njit(cache=True, error_model="numpy")
 def lqr_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.ndarray, wrench: np.ndarray) -> None:
     """One update of the LQR tracker (module docstring); ``cs`` is updated in place.
@@ -67,14 +72,17 @@ def lqr_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
     """
     m, grav, dt = g[G_MASS], g[G_GRAV], g[G_DT]
     J = g[G_J]
-    R, v = attitude_and_world_velocity(x)
-    eul = np.empty(3)
+    ws = np.empty(_WS_SIZE)  # one scratch block for the temporary vectors (views below), not 13 allocations
+    R = ws[0:9].reshape((3, 3))
+    v = ws[9:12]
+    attitude_and_world_velocity_into(x, R, v)
+    eul = ws[12:15]
     euler_from_quat(x[Q_WB], eul)
     psi = ref[REF_YAW]
     c, s = math.cos(psi), math.sin(psi)
-    e = np.empty(NE_LQR)
-    d = np.empty(3)
-    h = np.empty(3)
+    d = ws[15:18]
+    h = ws[18:21]
+    e = ws[_WS_E:_WS_E + NE_LQR]
     for i in range(3):
         d[i] = x[I_P + i] - ref[REF_POS.start + i]
     _heading(c, s, d, h)
@@ -85,9 +93,9 @@ def lqr_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
     _heading(c, s, d, h)
     for i in range(3):
         e[I_V + i] = h[i]
-    a_H = np.empty(3)
-    j_H = np.empty(3)
-    s_H = np.empty(3)
+    a_H = ws[21:24]
+    j_H = ws[24:27]
+    s_H = ws[27:30]
     _heading(c, s, ref[REF_ACC], a_H)
     _heading(c, s, ref[REF_JERK], j_H)
     _heading(c, s, ref[REF_SNAP], s_H)
@@ -104,20 +112,20 @@ def lqr_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.nda
     eI = cs[CS_INT_A]
     for i in range(3):
         e[NX_EULER + i] = eI[i]
-    u = np.zeros(4)
+    u = ws[30:34]
     for k in range(4):
         acc = 0.0
         for i in range(NE_LQR):
             acc += g[LQ_K.start + k * NE_LQR + i] * e[i]
         u[k] = -acc
     wrench[0] = clamp(m * (grav - a_H[2]) + u[0], g[G_TMIN], g[G_TMAX])
-    alpha_r = np.empty(3)
+    alpha_r = ws[34:37]
     alpha_r[0], alpha_r[1], alpha_r[2] = s_H[1] / grav, -s_H[0] / grav, ref[REF_YAWACC]
-    tau_ff = np.empty(3)
+    tau_ff = ws[37:40]
     flat_matvec(J, alpha_r, tau_ff)
-    Jw = np.empty(3)
+    Jw = ws[40:43]
     flat_matvec(J, x[W_B_QUAT], Jw)
-    gyro = np.empty(3)
+    gyro = ws[43:46]
     cross(x[W_B_QUAT], Jw, gyro)
     for i in range(3):  # feed-forward + LQR + gyroscopic compensation (zero at hover)
         wrench[1 + i] = tau_ff[i] + u[1 + i] + gyro[i]
