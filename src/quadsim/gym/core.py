@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from quadsim.gym.kernels import initial_states, observe, scale_actions, score
+from quadsim.gym.kernels import initial_states, moving_targets, observe, scale_actions, step_outputs
 from quadsim.gym.randomize import Randomizer
 from quadsim.gym.simulators import scenario_setup
 from quadsim.model.state import AttitudeModel
@@ -141,21 +141,24 @@ class TaskCore:
         self.action_size = self.sim.action_size
         self.steps = np.zeros(n, dtype=np.int64)
         self.prev = np.zeros((n, self.action_size))
-        self.P_T = np.zeros((n, 3))
-        self.V_T = np.zeros((n, 3))
         self.obs = np.zeros((n, self.obs_size), dtype=np.float32)
         self.err = np.zeros((n, 4))
         cos_tilt_min = math.cos(math.radians(cfg.max_tilt_deg)) if cfg.max_tilt_deg < 180.0 else -2.0
         self._limits = np.array([self.ground_z, cfg.max_distance, cos_tilt_min])
         self._weights = np.array([cfg.w_vel, cfg.w_rate, cfg.w_action, cfg.crash_penalty])
         self._LO, self._MID, self._HI = self._scales()
-        self._phys = np.zeros((n, self.action_size))
+        self._phys = self.sim.action_buffer  # scaled actions go straight into the simulator's held actions
         self._da2 = np.zeros(n)
+        self._all = np.arange(n)
+        self._X0 = np.repeat(self.sim.setup.x0[None, :], n, axis=0)  # reset states (rows of the vehicles reset)
+        self._moving = cfg.task == "track"
+        self._quaternion = cfg.attitude == "quaternion"
+        self.P_T, self.V_T = self.targets(np.zeros(n))
         self.reward = np.zeros(n)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
-        self._moving = cfg.task == "track"
-        self.P_T, self.V_T = self.targets(np.zeros(n))
+        self.info = self._info_arrays()
+        self.n_done = 0
 
     # -- targets ---------------------------------------------------------------------------------
     def targets(self, t: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -206,8 +209,11 @@ class TaskCore:
 
     # -- episodes --------------------------------------------------------------------------------
     def reset(self, rngs: list[np.random.Generator], mask: np.ndarray | None = None) -> None:
-        """Start new episodes for the vehicles of ``mask`` (all if None), vehicle i drawing from ``rngs[i]``."""
-        idx = np.arange(self.n) if mask is None else np.flatnonzero(mask)
+        """Start new episodes for the vehicles of ``mask`` (all if None), vehicle i drawing from ``rngs[i]``.
+
+        A full reset starts a new :attr:`obs`; a masked one rewrites the rows of ``mask`` in place.
+        """
+        idx = self._all if mask is None else np.flatnonzero(mask)
         cfg = self.cfg
         k = len(idx)
         P, V, E, W = np.empty((k, 3)), np.empty((k, 3)), np.zeros((k, 3)), np.empty((k, 3))
@@ -223,27 +229,50 @@ class TaskCore:
             E[j, 2] = rng.uniform(-math.pi, math.pi) if thrown else 0.0
             W[j] = rng.uniform(-1.0, 1.0, 3) * (8.0 if thrown else cfg.start_rate)
         P_T0, V_T0 = self.targets(np.zeros(k))
-        X = np.repeat(self.sim.setup.x0[None, :], k, axis=0)
+        X = self._X0[idx]
         initial_states(P + P_T0, V + V_T0, E, W, X)
-        full = np.zeros((self.n, X.shape[1]))
-        full[idx] = X
-        m = np.zeros(self.n, dtype=bool)
-        m[idx] = True
-        self.sim.reset(full, mask=m)
+        self._X0[idx] = X
+        self.sim.reset(self._X0, mask=mask)
         self.steps[idx] = 0
         self.prev[idx] = 0.0
-        self._observe()
-
-    def _observe(self) -> None:
+        if mask is None:
+            self.obs = np.empty((self.n, self.obs_size), dtype=np.float32)
         if self._moving:
-            self.P_T, self.V_T = self.targets(self.sim.time)
-        observe(self.sim.X, self.P_T, self.V_T, self.prev, self.cfg.attitude == "quaternion", self.obs, self.err)
+            moving_targets(cfg.shape == "figure8", self.target, cfg.radius, 2.0 * math.pi / cfg.period,
+                           self.sim._st.STEP, self.sim.dt, idx, self.P_T, self.V_T)
+        observe(self.sim.X, self.P_T, self.V_T, self.prev, self._quaternion, self.obs, self.err, idx)
+        if mask is None:
+            self.info = self._info_arrays()
+
+    def _info_arrays(self) -> dict[str, np.ndarray]:
+        c = self.sim
+        return {"position_error": self.err[:, 0].copy(), "time": c.time, "status": c.status.copy()}
 
     def step(self, a: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Advance every vehicle one agent step; returns (reward, terminated, truncated) (N,),
-        buffers that the next step overwrites."""
-        self.sim.step(self.physical(a))
-        self._observe()
-        score(self.err, self.sim.X, self.sim.status, self._da2, self._limits, self._weights, self.steps,
-              self.cfg.max_steps, self.reward, self.terminated, self.truncated)
-        return self.reward, self.terminated, self.truncated
+        """Advance every vehicle one agent step; returns (reward, terminated, truncated) (N,).
+
+        Every step makes new arrays: :attr:`obs`, the three returned, and :attr:`info`
+        (``position_error`` [m], ``time`` [s], ``status``); :attr:`n_done` counts the episodes
+        that ended. Two compiled calls besides the physics: action scaling into the
+        simulator's held actions, and :func:`~quadsim.gym.kernels.step_outputs`.
+        """
+        n = self.n
+        scale_actions(np.asarray(a).reshape(n, self.action_size), self._LO, self._MID, self._HI, self.P_T,
+                      self.mode is ActionMode.POSITION, self.prev, self._da2, self._phys)
+        sim = self.sim
+        sim.advance()
+        st = sim._st
+        if self._moving:
+            cfg = self.cfg
+            moving_targets(cfg.shape == "figure8", self.target, cfg.radius, 2.0 * math.pi / cfg.period, st.STEP,
+                           sim.dt, self._all, self.P_T, self.V_T)
+        self.obs = obs = np.empty((n, self.obs_size), dtype=np.float32)
+        self.reward = reward = np.empty(n)
+        self.terminated = terminated = np.empty(n, dtype=bool)
+        self.truncated = truncated = np.empty(n, dtype=bool)
+        info_err, info_time, info_status = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
+        self.info = {"position_error": info_err, "time": info_time, "status": info_status}
+        self.n_done = step_outputs(st.X, self.P_T, self.V_T, self.prev, self._quaternion, self._all, st.STEP, sim.dt,
+                                   st.STATUS, self._da2, self._limits, self._weights, self.steps, self.cfg.max_steps,
+                                   obs, self.err, reward, terminated, truncated, info_err, info_time, info_status)
+        return reward, terminated, truncated

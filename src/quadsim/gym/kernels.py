@@ -16,8 +16,9 @@ from quadsim.model.state import I_P, I_Q, I_V, I_W_QUAT
 
 @njit(cache=True, error_model="numpy")
 def observe(X: np.ndarray, P_T: np.ndarray, V_T: np.ndarray, A_prev: np.ndarray, quaternion: bool,
-            out: np.ndarray, err: np.ndarray) -> None:
-    """Observation rows (``out``, float32) and the error figures ``err`` (N, 4) of quaternion-form states ``X``.
+            out: np.ndarray, err: np.ndarray, rows: np.ndarray) -> None:
+    """Observation rows ``rows`` (``out``, float32) and their error figures ``err`` (N, 4) of
+    quaternion-form states ``X``.
 
     Row layout: position error :math:`\\mathbf p_W-\\mathbf p_T` (3) [m], velocity error
     :math:`R_{WB}\\mathbf v_B-\\mathbf v_T` (3) [m/s], attitude (rows of :math:`R_{WB}`, 9, or
@@ -26,7 +27,7 @@ def observe(X: np.ndarray, P_T: np.ndarray, V_T: np.ndarray, A_prev: np.ndarray,
     :math:`\\lVert\\boldsymbol\\omega_B\\rVert`, :math:`\\cos` of the tilt (:math:`R_{33}`).
     """
     R = np.empty((3, 3))
-    for i in range(X.shape[0]):
+    for i in rows:
         x = X[i]
         rot_from_quat(x[I_Q:I_Q + 4], R)
         ep2 = 0.0
@@ -119,3 +120,46 @@ def score(err: np.ndarray, X: np.ndarray, status: np.ndarray, da2: np.ndarray, l
         reward[i] = r
         terminated[i] = done
         truncated[i] = (not done) and steps[i] >= max_steps
+
+
+@njit(cache=True, error_model="numpy")
+def moving_targets(figure8: bool, center: np.ndarray, radius: float, omega: float, STEP: np.ndarray, dt: float,
+                   rows: np.ndarray, P_T: np.ndarray, V_T: np.ndarray) -> None:
+    """Target position [m] and velocity [m/s] rows of the track task (quadsim.gym.core) at the
+    vehicles' times ``STEP dt`` [s]: figure-8 (lemniscate of Gerono) or circle of amplitude
+    ``radius`` [m] about ``center`` (NED), angular rate ``omega`` = 2 pi / period [rad/s]."""
+    A, W = radius, omega
+    for i in rows:
+        t = STEP[i] * dt
+        s, c = math.sin(W * t), math.cos(W * t)
+        P_T[i, 0] = center[0] + A * s
+        V_T[i, 0] = A * W * c
+        if figure8:
+            P_T[i, 1] = center[1] + A * s * c
+            V_T[i, 1] = A * W * (c * c - s * s)
+        else:
+            P_T[i, 1] = center[1] + A * (1.0 - c)
+            V_T[i, 1] = A * W * s
+        P_T[i, 2] = center[2]
+        V_T[i, 2] = 0.0
+
+
+@njit(cache=True, error_model="numpy")
+def step_outputs(X: np.ndarray, P_T: np.ndarray, V_T: np.ndarray, A_prev: np.ndarray, quaternion: bool,
+                 rows: np.ndarray, STEP: np.ndarray, dt: float, status: np.ndarray, da2: np.ndarray,
+                 limits: np.ndarray, weights: np.ndarray, steps: np.ndarray, max_steps: int, obs: np.ndarray,
+                 err: np.ndarray, reward: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
+                 info_err: np.ndarray, info_time: np.ndarray, info_status: np.ndarray) -> int:
+    """Everything a step returns after the physics, in one pass: :func:`observe` (all ``rows``),
+    :func:`score`, and the info columns (position error [m], time ``STEP dt`` [s], status code).
+    Returns the number of vehicles whose episode ended (terminated or truncated)."""
+    observe(X, P_T, V_T, A_prev, quaternion, obs, err, rows)
+    score(err, X, status, da2, limits, weights, steps, max_steps, reward, terminated, truncated)
+    done = 0
+    for i in range(X.shape[0]):
+        info_err[i] = err[i, 0]
+        info_time[i] = STEP[i] * dt
+        info_status[i] = status[i]
+        if terminated[i] or truncated[i]:
+            done += 1
+    return done

@@ -42,21 +42,18 @@ class QuadVectorEnv(VectorEnv):
                 raise ValueError(f"seed: {len(seeds)} seeds for {self.num_envs} environments")
             self.rngs = [seeding.np_random(s)[0] for s in seeds]
         self.core.reset(self.rngs)
-        return self.core.obs.copy(), self._infos()
-
-    def _infos(self) -> dict[str, Any]:
-        c = self.core
-        return {"position_error": c.err[:, 0].copy(), "time": c.sim.time, "status": c.sim.status.copy()}
+        return self.core.obs, dict(self.core.info)
 
     def step(self, actions):
+        """One step of every vehicle (module docstring); the returned arrays are new at every step."""
         c = self.core
-        reward, terminated, truncated = (v.copy() for v in c.step(actions))
-        infos = self._infos()
-        done = terminated | truncated
-        if done.any():
+        reward, terminated, truncated = c.step(actions)
+        infos = dict(c.info)
+        if c.n_done:
+            done = terminated | truncated
             infos["final_obs"] = c.obs.copy()
             infos["_final_obs"] = done
-            infos["final_info"] = {k: v.copy() for k, v in infos.items() if not k.startswith(("final", "_"))}
+            infos["final_info"] = {k: v.copy() for k, v in c.info.items()}
             infos["_final_info"] = done
             c.reset(self.rngs, mask=done)
-        return c.obs.copy(), reward, terminated, truncated, infos
+        return c.obs, reward, terminated, truncated, infos

@@ -2,11 +2,26 @@ r"""Compiled kernels of the steppable simulator: one control period of N vehicle
 
 :func:`step_plain` / :func:`step_plain_batch` advance the papers' plant, :func:`step_effects` /
 :func:`step_effects_batch` the plant with the optional effects (motors, drag, wind, faults, ground);
-the ``_batch`` forms run the vehicles in parallel (``numba.prange``), the plain forms one after the
-other, and both call the same per-vehicle function, so a batch of N equals N single vehicles to
-the bit. Each physics step is the closed loop's own step (:func:`quadsim.sim.closedloop.held_step`,
-:func:`~quadsim.sim.closedloop.effects_held_step`: one Runge-Kutta step under held rotor speeds),
-so the simulator never restates the equations of motion.
+the ``_batch`` forms run in parallel (``numba.prange``), the plain forms one after the other, and
+both call the same per-block or per-vehicle function, so a batch of N equals N single vehicles to
+the bit.
+
+**The papers' plant** runs structure-of-arrays, as the open-loop batch
+(:mod:`quadsim.integrate.batch`): the vehicles are taken in blocks of
+:data:`~quadsim.integrate.batch.BLOCK`, each block's states gathered into a (component, vehicle)
+array, and each physics step is that module's block Runge-Kutta step (the one
+:func:`~quadsim.integrate.rk.rk_stepper` step over the scalar core
+:func:`~quadsim.model.dynamics.quaternion_rhs` / :func:`~quadsim.model.dynamics.euler_rhs`),
+vectorised across the vehicles of the block, under each vehicle's held body wrench
+(:func:`~quadsim.model.dynamics.body_wrench` of its rotor speeds). Each vehicle keeps its own step
+length :math:`h = (k+1)\,dt - k\,dt` (:func:`_stage_state_columns`, :func:`_rk4_update_columns`:
+the elementwise stage sums with one step length per column; a block whose vehicles share the
+step takes the scalar one), and after the step the state is
+finished per vehicle by :func:`quadsim.integrate.fixed.finish_step` (renormalise, check), so
+every vehicle gets, to the bit, the numbers of :func:`quadsim.sim.closedloop.held_step` (one
+vehicle, 1-D state): the same operations on the same values. **The plant with the optional
+effects** runs one vehicle at a time through :func:`~quadsim.sim.closedloop.effects_held_step`.
+The simulator never restates the equations of motion.
 
 **Actions** (:class:`ActionMode`, one row of 4 or N numbers per vehicle, NED/FRD, SI):
 
@@ -45,19 +60,23 @@ from enum import IntEnum
 from typing import NamedTuple
 
 import numpy as np
-from numba import njit, prange
+from numba import njit, prange, types
+from numba.extending import overload
 
 from quadsim.control._math import body_torque, clamp, quat_conj_mul
-from quadsim.control.allocation import allocate_scheme
+from quadsim.control.allocation import AllocationInputs, allocate_scheme
 from quadsim.control.geometric import GE_KR, GE_KW, geometric_step
 from quadsim.control.layout import CS_SAT, G_J, G_TMAX, G_TMIN
+from quadsim.integrate.batch import BLOCK, _rk_step_block
+from quadsim.integrate.fixed import finish_step
+from quadsim.integrate.rk import rk4_update, stage_state
 from quadsim.integrate.status import RunStatus
-from quadsim.model.dynamics import EffectsWork
+from quadsim.model.dynamics import EffectsWork, body_wrench
 from quadsim.model.inputs import InputKind
 from quadsim.model.plant import Command, EffectsPlant, Plant, Rotors
 from quadsim.model.rotation import quat_from_euler
 from quadsim.model.state import NX_QUAT
-from quadsim.sim.closedloop import effects_held_step, held_step, measured_state
+from quadsim.sim.closedloop import effects_held_step, measured_state
 from quadsim.traj.flat import NREF, REF_POS, REF_VEL, REF_YAW
 
 _COMPLETED = int(RunStatus.COMPLETED)
@@ -114,11 +133,11 @@ class Scratch(NamedTuple):
     XN: np.ndarray  # (N, nx) next state
     K: np.ndarray  # (N, 4, nx) stage derivatives
     XS: np.ndarray  # (N, nx) stage state
-    W: np.ndarray  # (N, 4, 4) stage wrenches
     XM: np.ndarray  # (N, 13) measured quaternion-form state
     R: np.ndarray  # (N, NREF) reference of the set-point modes
     WR: np.ndarray  # (N, 4) commanded wrench
     Q: np.ndarray  # (N, 2, 4) quaternion scratch
+    ALPHA: np.ndarray  # (N, 3) wanted angular acceleration of the rate and attitude loops [rad/s^2]
     CMD: np.ndarray  # (N, 1, n_rot) held speed table (effects plant)
     PVW: np.ndarray  # (N, PV_SIZE) effects work: parameters at t
     RW: np.ndarray  # (N, 3, n_rot) effects work: per-rotor scratch
@@ -126,9 +145,9 @@ class Scratch(NamedTuple):
 
 def scratch(n: int, nx: int, n_rot: int, pv_size: int) -> Scratch:
     """Fresh :class:`Scratch` for ``n`` vehicles."""
-    return Scratch(np.empty((n, nx)), np.empty((n, 4, nx)), np.empty((n, nx)), np.empty((n, 4, 4)),
+    return Scratch(np.empty((n, nx)), np.empty((n, 4, nx)), np.empty((n, nx)),
                    np.empty((n, NX_QUAT)), np.zeros((n, NREF)), np.empty((n, 4)), np.empty((n, 2, 4)),
-                   np.zeros((n, 1, n_rot)), np.empty((n, pv_size)), np.empty((n, 3, n_rot)))
+                   np.empty((n, 3)), np.zeros((n, 1, n_rot)), np.empty((n, pv_size)), np.empty((n, 3, n_rot)))
 
 
 @njit(cache=True, error_model="numpy")
@@ -145,13 +164,14 @@ def rotor_command(mode: int, a: np.ndarray, k_F: np.ndarray, alloc, w2: np.ndarr
 
 @njit(cache=True, error_model="numpy")
 def inner_loop(mode: int, model: int, t: float, x: np.ndarray, a: np.ndarray, ctl, cs: np.ndarray,
-               xm: np.ndarray, r: np.ndarray, wrench: np.ndarray, q: np.ndarray, w2: np.ndarray) -> None:
-    """One inner-loop update of a closed-loop action mode (module docstring) into ``w2``."""
+               xm: np.ndarray, r: np.ndarray, wrench: np.ndarray, q: np.ndarray, alpha: np.ndarray,
+               w2: np.ndarray) -> None:
+    """One inner-loop update of a closed-loop action mode (module docstring) into ``w2``
+    (``xm``, ``r``, ``wrench``, ``q``, ``alpha`` scratch rows of :class:`Scratch`)."""
     g = ctl.gains
     measured_state(model, x, xm)
     w = xm[10:13]
     if mode == _CTBR or mode == _ATT:
-        alpha = np.empty(3)
         if mode == _CTBR:
             for k in range(3):
                 alpha[k] = -g[GE_KW.start + k] * (w[k] - a[1 + k])
@@ -195,7 +215,7 @@ def vehicle_advance(plant_step):
             k = st.STEP[i]
             t = k * dt
             if closed and s % inner_every == 0:
-                inner_loop(mode, model, t, x, a, ctl, st.CS[i], sc.XM[i], sc.R[i], sc.WR[i], sc.Q[i], w2)
+                inner_loop(mode, model, t, x, a, ctl, st.CS[i], sc.XM[i], sc.R[i], sc.WR[i], sc.Q[i], sc.ALPHA[i], w2)
             h = (k + 1) * dt - t  # the step of the grid 0, dt, 2 dt, ... (quadsim.assemble.plant.time_grid)
             status = plant_step(ctx, stages, t, h, x, w2, xn)
             if status != _COMPLETED:
@@ -208,15 +228,138 @@ def vehicle_advance(plant_step):
     return advance
 
 
-advance_plain = vehicle_advance(held_step)
 advance_effects = vehicle_advance(effects_held_step)
 
 
+# ---------------------------------------------------------------------------------------------
+# The papers' plant, structure-of-arrays (module docstring)
+
+
+@overload(stage_state, inline="always")
+def _stage_state_columns(out, x, a, k):
+    """:func:`quadsim.integrate.rk.stage_state` with one step factor per vehicle column:
+    ``out[c, j] = x[c, j] + a[j] k[c, j]`` (``a`` (nb,); the scalar-factor forms are rk's own)."""
+    if isinstance(a, types.Array) and out.ndim == 2:
+        def impl(out, x, a, k):
+            for c in range(out.shape[0]):
+                for j in range(out.shape[1]):
+                    out[c, j] = x[c, j] + a[j] * k[c, j]
+        return impl
+    return None
+
+
+@overload(rk4_update, inline="always")
+def _rk4_update_columns(out, x, h6, K):
+    """:func:`quadsim.integrate.rk.rk4_update` with one ``h/6`` per vehicle column (``h6`` (nb,))."""
+    if isinstance(h6, types.Array) and out.ndim == 2:
+        def impl(out, x, h6, K):
+            for c in range(out.shape[0]):
+                for j in range(out.shape[1]):
+                    out[c, j] = x[c, j] + h6[j] * (K[0, c, j] + 2.0 * K[1, c, j] + 2.0 * K[2, c, j] + K[3, c, j])
+        return impl
+    return None
+
+
 @njit(cache=True, error_model="numpy")
-def _plain_vehicle(i, plants, ctl, mode, stages, dt, n_sub, inner_every, A, st, sc) -> None:
-    plant = Plant(plants.model, plants.PV[i].reshape((plants.PV.shape[1], 1)), plants.MIX[i])
-    ctx = (plant, sc.W[i], sc.K[i], sc.XS[i])
-    advance_plain(i, ctx, mode, plants.model, stages, dt, n_sub, inner_every, plants.k_F[i], ctl, A, st, sc)
+def plain_block(b: int, model: int, PV: np.ndarray, MIX: np.ndarray, k_F: np.ndarray, gains: np.ndarray,
+                scheme: int, P_alloc: np.ndarray, w2_min: np.ndarray, w2_max: np.ndarray, mode: int, stages: int,
+                dt: float, n_sub: int, inner_every: int, A: np.ndarray, X: np.ndarray, STEP: np.ndarray,
+                CS: np.ndarray, W2: np.ndarray, STATUS: np.ndarray, XM: np.ndarray, R: np.ndarray, WR: np.ndarray,
+                Q: np.ndarray, ALPHA: np.ndarray) -> None:
+    """One control period of block ``b`` (vehicles ``b BLOCK`` ..) of the papers' plant (module docstring).
+
+    Arguments: the fields of :class:`StepPlants` (``PV``, ``MIX``, ``k_F``), of :class:`StepControl`
+    (``gains`` and the :class:`~quadsim.control.allocation.AllocationInputs` fields), the step
+    settings of :func:`step_plain`, the actions ``A``, the fields of :class:`StepState` (updated)
+    and the inner loops' scratch rows of :class:`Scratch`.
+    """
+    n, nx = X.shape
+    i0 = b * BLOCK
+    nb = min(BLOCK, n - i0)
+    npv = PV.shape[1]
+    ctl = StepControl(gains, AllocationInputs(scheme, P_alloc, w2_min, w2_max))
+    x = np.empty((nx, nb))  # (component, vehicle), as quadsim.integrate.batch
+    xn = np.empty((nx, nb))
+    xs = np.empty((nx, nb))
+    K = np.empty((4, nx, nb))
+    Pb = np.empty((npv, nb))
+    Wb = np.zeros((4, nb))  # held body wrench (T, tau_B) per vehicle [N, N m]
+    T = np.empty(nb)  # time of the step [s]
+    H = np.empty(nb)  # step length [s]
+    wrench = np.empty(4)
+    alive = np.empty(nb, dtype=np.bool_)
+    closed = mode >= _CTBR
+    for j in range(nb):
+        i = i0 + j
+        alive[j] = STATUS[i] == _COMPLETED
+        for c in range(nx):
+            x[c, j] = X[i, c]
+        for c in range(npv):
+            Pb[c, j] = PV[i, c]
+        if alive[j] and not closed:
+            rotor_command(mode, A[i], k_F[i], ctl.alloc, W2[i])
+            body_wrench(W2[i], MIX[i], wrench)
+            for c in range(4):
+                Wb[c, j] = wrench[c]
+    for s in range(n_sub):
+        for j in range(nb):
+            i = i0 + j
+            k = STEP[i]
+            t = k * dt
+            T[j] = t
+            H[j] = (k + 1) * dt - t  # the step of the grid 0, dt, 2 dt, ... (quadsim.assemble.plant.time_grid)
+            if closed and alive[j] and s % inner_every == 0:
+                inner_loop(mode, model, t, x[:, j], A[i], ctl, CS[i], XM[i], R[i], WR[i], Q[i], ALPHA[i], W2[i])
+                body_wrench(W2[i], MIX[i], wrench)
+                for c in range(4):
+                    Wb[c, j] = wrench[c]
+        uniform = True  # one step length for the whole block (no resets in between): the scalar step
+        for j in range(1, nb):
+            uniform = uniform and H[j] == H[0]
+        if uniform:
+            _rk_step_block(stages, (model, Wb, Pb, 0), T[0], H[0], x, K, xs, xn)
+        else:
+            _rk_step_block(stages, (model, Wb, Pb, 0), T, H, x, K, xs, xn)
+        for j in range(nb):
+            if alive[j]:
+                status = finish_step(model, xn[:, j])
+                if status != _COMPLETED:
+                    STATUS[i0 + j] = status
+                    alive[j] = False
+                else:
+                    STEP[i0 + j] += 1
+        for c in range(nx):
+            for j in range(nb):
+                if alive[j]:
+                    x[c, j] = xn[c, j]
+    for j in range(nb):
+        for c in range(nx):
+            X[i0 + j, c] = x[c, j]
+
+
+@njit(cache=True, error_model="numpy")
+def step_plain(model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub, inner_every,
+               A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA) -> None:
+    """One control period of every vehicle, the papers' plant, one block after the other.
+
+    Flat arguments (a compiled call unpacks arrays far faster than named tuples of them): the
+    AttitudeModel code ``model``, then as :func:`plain_block`; ``mode`` :class:`ActionMode` code,
+    ``stages`` :func:`~quadsim.integrate.rk.kernel_stages`, ``dt`` the physics step [s], ``n_sub``
+    physics steps per call, ``inner_every`` physics steps per inner-loop update, ``A`` (N, 4 or
+    n_rot) actions.
+    """
+    for b in range((X.shape[0] + BLOCK - 1) // BLOCK):
+        plain_block(b, model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
+                    inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA)
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def step_plain_batch(model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
+                     inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA) -> None:
+    """:func:`step_plain` with the blocks in parallel (``prange``)."""
+    for b in prange((X.shape[0] + BLOCK - 1) // BLOCK):
+        plain_block(b, model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
+                    inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA)
 
 
 @njit(cache=True)
@@ -225,27 +368,6 @@ def _effects_vehicle(i, plants, fx, ctl, mode, stages, dt, n_sub, inner_every, A
                          Rotors(plants.k_F[i], plants.spin[i], plants.E[i], plants.p_B[i], plants.axis_B[i]), fx)
     ctx = (plant, Command(np.zeros(1), sc.CMD[i], _SPEED_ROWS), EffectsWork(sc.PVW[i], sc.RW[i]), sc.K[i], sc.XS[i])
     advance_effects(i, ctx, mode, plants.model, stages, dt, n_sub, inner_every, plants.k_F[i], ctl, A, st, sc)
-
-
-@njit(cache=True, error_model="numpy")
-def step_plain(plants, gains, alloc, mode: int, stages: int, dt: float, n_sub: int, inner_every: int, A, st, sc) -> None:
-    """One control period of every vehicle, the papers' plant, one vehicle after the other.
-
-    ``plants`` :class:`StepPlants`, ``gains`` and ``alloc`` the fields of :class:`StepControl`
-    (flat: a parallel loop takes no nested tuples), ``mode`` :class:`ActionMode`
-    code, ``stages`` :func:`~quadsim.integrate.rk.kernel_stages`, ``dt`` the physics step [s],
-    ``n_sub`` physics steps per call, ``inner_every`` physics steps per inner-loop update,
-    ``A`` (N, 4 or n_rot) actions, ``st`` :class:`StepState` (updated), ``sc`` :class:`Scratch`.
-    """
-    for i in range(st.X.shape[0]):
-        _plain_vehicle(i, plants, StepControl(gains, alloc), mode, stages, dt, n_sub, inner_every, A, st, sc)
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def step_plain_batch(plants, gains, alloc, mode: int, stages: int, dt: float, n_sub: int, inner_every: int, A, st, sc) -> None:
-    """:func:`step_plain` with the vehicles in parallel (``prange``)."""
-    for i in prange(st.X.shape[0]):
-        _plain_vehicle(i, plants, StepControl(gains, alloc), mode, stages, dt, n_sub, inner_every, A, st, sc)
 
 
 @njit(cache=True)

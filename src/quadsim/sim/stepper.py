@@ -42,6 +42,7 @@ from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.result import column_names
 from quadsim.sim.setup import Setup
+from quadsim.integrate.batch import BLOCK
 from quadsim.sim.step_kernels import (ActionMode, StepControl, StepPlants, StepState, scratch, step_effects,
                                       step_effects_batch, step_plain, step_plain_batch)
 
@@ -50,8 +51,9 @@ from quadsim.sim.step_kernels import (ActionMode, StepControl, StepPlants, StepS
 DEFAULT_SPEED_MAX_OVER_HOVER = 2.0
 
 #: Fewer vehicles than this step one after the other even with ``parallel``: waking the thread
-#: pool costs more than they do (the numbers are the same either way).
-PARALLEL_MIN_VEHICLES = 64
+#: pool costs more than they do, and the papers' plant runs them as one block of
+#: :data:`~quadsim.integrate.batch.BLOCK` anyway (the numbers are the same either way).
+PARALLEL_MIN_VEHICLES = 2 * BLOCK
 
 #: Action names accepted by the simulators (lower case of :class:`ActionMode`).
 ACTION_NAMES = tuple(m.name.lower() for m in ActionMode)
@@ -166,7 +168,21 @@ class BatchSimulator:
         self._sc = scratch(self.n, nx, self.n_rotors, PV_SIZE)
         self._parallel = bool(parallel) and self.n >= PARALLEL_MIN_VEHICLES
         self._A = np.zeros((self.n, self.action_size))
+        self._kernel, self._args = self._call()
         self.reset()
+
+    def _call(self) -> tuple:
+        """The compiled step of this plant and its argument tuple (the arrays are live: ``set_params``,
+        ``reset`` and :attr:`action_buffer` write into them, so the tuple is built once)."""
+        st, sc, ctl, pl = self._st, self._sc, self._ctl, self._plants
+        common = (ctl.gains, ctl.alloc, int(self.mode), self.stages, self.dt, self.n_sub, self.inner_every, self._A, st, sc)
+        if self.effects_on:
+            return (step_effects_batch if self._parallel else step_effects), (pl, self._fx, *common)
+        a = ctl.alloc
+        return (step_plain_batch if self._parallel else step_plain), (
+            pl.model, pl.PV, pl.MIX, pl.k_F, ctl.gains, a.scheme, a.P, a.w2_min, a.w2_max, int(self.mode), self.stages,
+            self.dt, self.n_sub, self.inner_every, self._A, st.X, st.STEP, st.CS, st.W2, st.STATUS, sc.XM, sc.R, sc.WR,
+            sc.Q, sc.ALPHA)
 
     def _stack(self, params: list[VehicleParams]) -> StepPlants:
         if len(params) != self.n:
@@ -216,13 +232,18 @@ class BatchSimulator:
 
     def step(self, action: np.ndarray) -> None:
         """Advance every running vehicle one control period under ``action`` (N, :attr:`action_size`)."""
-        A = self._A
-        A[...] = action
-        args = (self._ctl.gains, self._ctl.alloc, int(self.mode), self.stages, self.dt, self.n_sub, self.inner_every, A, self._st, self._sc)
-        if self.effects_on:
-            (step_effects_batch if self._parallel else step_effects)(self._plants, self._fx, *args)
-        else:
-            (step_plain_batch if self._parallel else step_plain)(self._plants, *args)
+        self._A[...] = action
+        self._kernel(*self._args)
+
+    @property
+    def action_buffer(self) -> np.ndarray:
+        """The held actions (N, :attr:`action_size`), live: write into it, then :meth:`advance`
+        (what :meth:`step` does, without the copy)."""
+        return self._A
+
+    def advance(self) -> None:
+        """Advance every running vehicle one control period under :attr:`action_buffer`."""
+        self._kernel(*self._args)
 
     @property
     def X(self) -> np.ndarray:
