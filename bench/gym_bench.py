@@ -34,15 +34,15 @@ def bench(n: int, action: str, steps: int) -> dict:
     for _ in range(5):
         env.step(A)
     sim = env.unwrapped.core.sim
-    inner = sim.step
+    inner = sim.advance
     spent = [0.0]
 
-    def timed(action):  # the simulator's step (the compiled kernel and its argument passing)
+    def timed():  # the simulator's step (the compiled physics kernel and its argument passing)
         t = time.perf_counter()
-        inner(action)
+        inner()
         spent[0] += time.perf_counter() - t
 
-    sim.step = timed
+    sim.advance = timed
     t0 = time.perf_counter()
     for _ in range(steps):
         env.step(A)

@@ -85,3 +85,29 @@ def test_domain_randomisation_draws_per_reset_seeded():
 def test_bad_task_option_names_it():
     with pytest.raises(ValueError, match="shape: unknown 'square'"):
         gym.make("quadsim/Track-v0", shape="square")
+
+
+@pytest.mark.parametrize("thrown", [False, True])
+def test_start_states_equal_uniform_draws_to_the_bit(thrown):
+    """The compiled episode starts from one ``random`` call per vehicle equal drawing each
+    quantity with ``Generator.uniform`` in the documented order."""
+    from quadsim.gym.kernels import START_DRAWS, START_DRAWS_THROWN, initial_states, start_states
+
+    widths = np.array([0.5, 2.0 if thrown else 0.2, np.radians(60.0 if thrown else 10.0), np.pi, 8.0 if thrown else 0.5])
+    P_T0, V_T0 = np.array([0.3, -0.2, -1.0]), np.array([0.1, 0.0, 0.0])
+    k = 16
+    x0 = np.r_[np.zeros(6), 1.0, np.zeros(6)]
+    got, want = np.tile(x0, (k, 1)), np.tile(x0, (k, 1))
+    U = np.array([np.random.default_rng(s).random(START_DRAWS_THROWN if thrown else START_DRAWS) for s in range(k)])
+    start_states(U, thrown, widths, P_T0, V_T0, got)
+    P, V, E, W = np.empty((k, 3)), np.empty((k, 3)), np.zeros((k, 3)), np.empty((k, 3))
+    for s in range(k):
+        rng = np.random.default_rng(s)
+        P[s] = rng.uniform(-widths[0], widths[0], 3)
+        V[s] = rng.uniform(-1.0, 1.0, 3) * widths[1]
+        E[s, :2] = rng.uniform(-widths[2], widths[2], 2)
+        E[s, 2] = rng.uniform(-np.pi, np.pi) if thrown else 0.0
+        W[s] = rng.uniform(-1.0, 1.0, 3) * widths[4]
+    initial_states(P + P_T0, V + V_T0, E, W, want)
+    np.testing.assert_array_equal(got, want)
+    assert np.abs(got[:, 10:13]).max() > 0.1

@@ -130,3 +130,43 @@ def test_effects_batch_equals_single_to_the_bit():
         batch.step(A)
     np.testing.assert_array_equal(batch.X, np.array(states))
     assert batch.X.shape[1] > 13  # motor speeds are states
+
+
+@pytest.mark.parametrize("action", ["rotor_speed", "ctbr"])
+def test_blocks_with_resets_and_a_broken_vehicle_equal_singles_to_the_bit(action):
+    """Several structure-of-arrays blocks (the last one partial), vehicles reset at different
+    times (so a block mixes step lengths (k + 1) dt - k dt) and one vehicle that breaks: each row
+    equals a serial single simulator driven the same way."""
+    from quadsim.integrate.batch import BLOCK
+
+    setup = scenario_setup(GYM_BASE)
+    n = 2 * BLOCK + 5
+    rng = np.random.default_rng(9)
+    batch = BatchSimulator(setup, n, action=action, control_hz=100.0)
+    assert batch._parallel
+    singles = [Simulator(setup, action=action, control_hz=100.0) for _ in range(n)]
+    for s in singles:
+        s.reset()
+    broken = np.r_[np.zeros(6), [1.0, 0, 0, 0], [np.nan, 0, 0]]
+    for k in range(40):
+        if action == "rotor_speed":
+            A = rng.uniform(1500.0, 2100.0, (n, 4))
+        else:
+            A = np.column_stack([rng.uniform(0.2, 0.4, n), rng.uniform(-2, 2, (n, 3))])
+        mask = rng.uniform(size=n) < 0.05
+        mask[7] = k == 10  # broken at step 10, then left alone
+        states = np.repeat(setup.x0[None], n, 0)
+        states[:, 10:13] = rng.normal(scale=0.5, size=(n, 3))
+        if k == 10:
+            states[7] = broken
+        batch.reset(states, mask=mask)
+        for i in np.flatnonzero(mask):
+            singles[i].reset(state=states[i])
+        batch.step(A)
+        for i, s in enumerate(singles):
+            s.step(A[i])
+    assert len(set(batch._st.STEP.tolist())) > 3  # the blocks mixed step counts
+    assert batch.status[7] == int(quadsim.RunStatus.DIVERGED)
+    np.testing.assert_array_equal(batch.X, np.array([s.state for s in singles]))
+    np.testing.assert_array_equal(batch.status, [int(s.status) for s in singles])
+    np.testing.assert_array_equal(batch.time, [s.time for s in singles])

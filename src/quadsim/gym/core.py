@@ -29,7 +29,8 @@ from typing import Any
 
 import numpy as np
 
-from quadsim.gym.kernels import initial_states, moving_targets, observe, scale_actions, step_outputs
+from quadsim.gym.kernels import (START_DRAWS, START_DRAWS_THROWN, moving_targets, observe, scale_actions,
+                                 start_states, step_outputs)
 from quadsim.gym.randomize import Randomizer
 from quadsim.gym.simulators import scenario_setup
 from quadsim.model.state import AttitudeModel
@@ -154,6 +155,13 @@ class TaskCore:
         self._moving = cfg.task == "track"
         self._quaternion = cfg.attitude == "quaternion"
         self.P_T, self.V_T = self.targets(np.zeros(n))
+        P_T0, V_T0 = self.targets(np.zeros(1))
+        self._P_T0, self._V_T0 = P_T0[0], V_T0[0]
+        thrown = cfg.task == "recover"
+        self._n_draws = START_DRAWS_THROWN if thrown else START_DRAWS
+        self._start_widths = np.array([cfg.start_position, 2.0 if thrown else cfg.start_velocity,
+                                       math.radians(60.0 if thrown else cfg.start_tilt_deg), math.pi,
+                                       8.0 if thrown else cfg.start_rate])
         self.reward = np.zeros(n)
         self.terminated = np.zeros(n, dtype=bool)
         self.truncated = np.zeros(n, dtype=bool)
@@ -213,24 +221,16 @@ class TaskCore:
 
         A full reset starts a new :attr:`obs`; a masked one rewrites the rows of ``mask`` in place.
         """
-        idx = self._all if mask is None else np.flatnonzero(mask)
         cfg = self.cfg
-        k = len(idx)
-        P, V, E, W = np.empty((k, 3)), np.empty((k, 3)), np.zeros((k, 3)), np.empty((k, 3))
-        thrown = cfg.task == "recover"
+        idx = self._all if mask is None else np.flatnonzero(mask)
+        U = np.empty((len(idx), self._n_draws))
         for j, i in enumerate(idx):
             rng = rngs[i]
             if self.randomizer is not None:
                 self.sim.set_params(int(i), self.randomizer.draw(rng))
-            P[j] = rng.uniform(-cfg.start_position, cfg.start_position, 3)
-            V[j] = rng.uniform(-1.0, 1.0, 3) * (2.0 if thrown else cfg.start_velocity)
-            tilt = math.radians(60.0 if thrown else cfg.start_tilt_deg)
-            E[j, :2] = rng.uniform(-tilt, tilt, 2)
-            E[j, 2] = rng.uniform(-math.pi, math.pi) if thrown else 0.0
-            W[j] = rng.uniform(-1.0, 1.0, 3) * (8.0 if thrown else cfg.start_rate)
-        P_T0, V_T0 = self.targets(np.zeros(k))
+            U[j] = rng.random(self._n_draws)
         X = self._X0[idx]
-        initial_states(P + P_T0, V + V_T0, E, W, X)
+        start_states(U, cfg.task == "recover", self._start_widths, self._P_T0, self._V_T0, X)
         self._X0[idx] = X
         self.sim.reset(self._X0, mask=mask)
         self.steps[idx] = 0

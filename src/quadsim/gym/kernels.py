@@ -163,3 +163,41 @@ def step_outputs(X: np.ndarray, P_T: np.ndarray, V_T: np.ndarray, A_prev: np.nda
         if terminated[i] or truncated[i]:
             done += 1
     return done
+
+
+#: Uniform draws per episode start, in draw order: position (3), velocity (3), roll and pitch (2),
+#: yaw (1, thrown starts only), body rates (3).
+START_DRAWS, START_DRAWS_THROWN = 11, 12
+
+
+@njit(cache=True, error_model="numpy")
+def start_states(U: np.ndarray, thrown: bool, half_width: np.ndarray, P_T0: np.ndarray, V_T0: np.ndarray,
+                 X: np.ndarray) -> None:
+    """Episode starts from uniform draws ``U`` (k, :data:`START_DRAWS` or :data:`START_DRAWS_THROWN`)
+    in [0, 1), one row per vehicle, into the quaternion-form states ``X`` (k, nx) (other columns untouched).
+
+    Each draw u becomes :math:`lo + (hi - lo)\,u` on [lo, hi] = [-w, w], ``half_width`` =
+    (position [m], velocity [m/s], tilt [rad], yaw [rad], rate [rad/s]) - the arithmetic of
+    ``numpy.random.Generator.uniform``, so a row equals drawing each quantity with ``uniform``
+    from the vehicle's generator in the order of :data:`START_DRAWS`. Positions are about the
+    target ``P_T0`` [m], world velocities about ``V_T0`` [m/s]; the yaw is 0 unless ``thrown``.
+    """
+    k = U.shape[0]
+    P, V, E, W = np.empty((k, 3)), np.empty((k, 3)), np.zeros((k, 3)), np.empty((k, 3))
+    for j in range(k):
+        u = U[j]
+        for c in range(3):
+            lo = -half_width[0]
+            P[j, c] = (lo + (half_width[0] - lo) * u[c]) + P_T0[c]
+            V[j, c] = (-1.0 + (1.0 - -1.0) * u[3 + c]) * half_width[1] + V_T0[c]
+        for c in range(2):
+            lo = -half_width[2]
+            E[j, c] = lo + (half_width[2] - lo) * u[6 + c]
+        m = 8
+        if thrown:
+            lo = -half_width[3]
+            E[j, 2] = lo + (half_width[3] - lo) * u[8]
+            m = 9
+        for c in range(3):
+            W[j, c] = (-1.0 + (1.0 - -1.0) * u[m + c]) * half_width[4]
+    initial_states(P, V, E, W, X)
