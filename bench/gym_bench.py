@@ -1,24 +1,31 @@
 """Env-steps per second of quadsim's vector env (agent 100 Hz over 1 kHz physics, 10 sub-steps).
 
-    PYTHONPATH=src python bench/gym_bench.py [--sizes 1 1024 16384] [--steps 200]
+    PYTHONPATH=src python bench/gym_bench.py [--sizes 1 1024 16384] [--steps 200] [--crazyflow]
 
 Rows: vehicles, action (rotor_speed, ctbr), env-steps/s of ``QuadVectorEnv.step`` (the whole
 Gymnasium step: action scaling, the compiled batch step, observations, reward, termination,
-autoreset), physics vehicle-steps/s, and the time of one step; plus the Python overhead per
-``step`` at 1,024 vehicles: the step's wall time minus the simulator step's own time inside
-the same calls (the compiled kernel). Warm-up steps (compilation) are not timed.
+autoreset, info), physics vehicle-steps/s, the time of one step, and where it goes: ``physics``
+the simulator's compiled step (``BatchSimulator.advance``: kernel and argument passing),
+``rest`` everything else (``= step - physics``), split into ``compiled`` (the other two
+compiled calls: action scaling, and observation + reward + termination + info) and ``python``
+(the Python around them: ``rest - compiled``). Times are the median over the timed steps'
+batches; warm-up steps (compilation) are not timed. ``--crazyflow`` adds crazyflow's vector env
+on the same task (``quadsim.benchmark.case_gym_crazyflow``, its own process) for the sizes from
+1,024 and prints the ratio.
 """
 
 from __future__ import annotations
 
 import argparse
 import os
+import statistics
 import time
 
 import gymnasium as gym
 import numpy as np
 
 import quadsim.gym  # noqa: F401
+import quadsim.gym.core as gym_core
 
 
 def _env(n: int, action: str):
@@ -28,43 +35,75 @@ def _env(n: int, action: str):
     return env
 
 
-def bench(n: int, action: str, steps: int) -> dict:
+def _timed(fn, spent: list[float]):
+    def call(*args):
+        t = time.perf_counter()
+        out = fn(*args)
+        spent[0] += time.perf_counter() - t
+        return out
+    return call
+
+
+def bench(n: int, action: str, steps: int, batches: int = 5) -> dict:
     env = _env(n, action)
     A = np.zeros(env.action_space.shape, dtype=np.float32)
     for _ in range(5):
         env.step(A)
     sim = env.unwrapped.core.sim
-    inner = sim.advance
-    spent = [0.0]
-
-    def timed():  # the simulator's step (the compiled physics kernel and its argument passing)
-        t = time.perf_counter()
-        inner()
-        spent[0] += time.perf_counter() - t
-
-    sim.advance = timed
-    t0 = time.perf_counter()
-    for _ in range(steps):
-        env.step(A)
-    wall = (time.perf_counter() - t0) / steps
-    kernel = spent[0] / steps
+    physics, compiled = [0.0], [0.0]
+    sim.advance = _timed(sim.advance, physics)
+    originals = {name: getattr(gym_core, name) for name in ("scale_actions", "step_outputs")}
+    for name, fn in originals.items():
+        setattr(gym_core, name, _timed(fn, compiled))
+    walls, phys, comp = [], [], []
+    try:
+        for _ in range(batches):
+            physics[0] = compiled[0] = 0.0
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                env.step(A)
+            walls.append((time.perf_counter() - t0) / steps)
+            phys.append(physics[0] / steps)
+            comp.append(compiled[0] / steps)
+    finally:
+        for name, fn in originals.items():
+            setattr(gym_core, name, fn)
+    wall, kernel, other = statistics.median(walls), statistics.median(phys), statistics.median(comp)
     return {"n": n, "action": action, "env_steps_s": n / wall, "physics_steps_s": n * sim.n_sub / wall,
-            "step_ms": wall * 1e3, "kernel_ms": kernel * 1e3, "overhead_us": (wall - kernel) * 1e6}
+            "step_ms": wall * 1e3, "physics_ms": kernel * 1e3, "rest_us": (wall - kernel) * 1e6,
+            "compiled_us": other * 1e6, "python_us": (wall - kernel - other) * 1e6}
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 1024, 16384])
-    ap.add_argument("--steps", type=int, default=100)
+    ap.add_argument("--steps", type=int, default=100, help="timed steps per batch (a tenth from 16,384 vehicles)")
+    ap.add_argument("--crazyflow", action="store_true", help="also time crazyflow's vector env on the same task")
     args = ap.parse_args()
-    print(f"cores: {os.cpu_count()}, numba threads: {__import__('numba').get_num_threads()}")
-    print(f"{'vehicles':>9} {'action':>12} {'env-steps/s':>12} {'physics/s':>12} {'step ms':>9} {'kernel ms':>10}"
-          f" {'overhead us':>12}")
+    print(f"cores: {os.cpu_count()}, numba threads: {__import__('numba').get_num_threads()}, "
+          f"load average: {os.getloadavg()[0]:.1f}")
+    print(f"{'vehicles':>9} {'action':>12} {'env-steps/s':>12} {'physics/s':>12} {'step ms':>9} {'physics ms':>11}"
+          f" {'rest us':>9} {'compiled us':>12} {'python us':>10}")
+    ours = {}
     for action in ("rotor_speed", "ctbr"):
         for n in args.sizes:
-            r = bench(n, action, args.steps if n <= 1024 else max(10, args.steps // 10))
+            r = bench(n, action, args.steps if n < 16384 else max(10, args.steps // 10))
+            ours[(action, n)] = r["env_steps_s"]
             print(f"{r['n']:>9} {r['action']:>12} {r['env_steps_s']:>12.4g} {r['physics_steps_s']:>12.4g}"
-                  f" {r['step_ms']:>9.3f} {r['kernel_ms']:>10.3f} {r['overhead_us']:>12.1f}")
+                  f" {r['step_ms']:>9.3f} {r['physics_ms']:>11.3f} {r['rest_us']:>9.1f} {r['compiled_us']:>12.1f}"
+                  f" {r['python_us']:>10.1f}", flush=True)
+    if args.crazyflow:
+        from quadsim.benchmark import GYM_SUB_STEPS, _run_child
+
+        for n in (n for n in args.sizes if n >= 1024):
+            row = _run_child("gym_crazyflow", n, GYM_SUB_STEPS * max(10, args.steps // (10 if n >= 16384 else 1)), 3)
+            if row.seconds != row.seconds:
+                print(f"crazyflow {n}: {row.note}")
+                continue
+            env_steps = row.vehicle_steps_per_s / GYM_SUB_STEPS
+            print(f"{n:>9} {'crazyflow':>12} {env_steps:>12.4g} {row.vehicle_steps_per_s:>12.4g}  quadsim "
+                  f"rotor_speed {ours[('rotor_speed', n)] / env_steps:.1f}x, ctbr {ours[('ctbr', n)] / env_steps:.1f}x"
+                  f" ({row.note})")
 
 
 if __name__ == "__main__":

@@ -173,9 +173,49 @@ def case_gym_vector(action: str, n: int, steps: int, repeats: int) -> tuple[floa
     return _time(run, repeats), f"gym vector env, {action}, 100 Hz agent / 1 kHz physics (env-steps/s = 1/10)"
 
 
+#: An extra site folder for the optional comparison packages (``pip install --target DIR crazyflow``
+#: when the environment's own versions conflict with them), prepended to ``sys.path`` only in the
+#: comparison cases' subprocesses.
+BENCH_SITE_ENV = "QUADSIM_BENCH_SITE"
+
+
+def case_gym_crazyflow(n: int, steps: int, repeats: int) -> tuple[float, str]:
+    """crazyflow's vector env (optional `bench` extra) on the hover task of the gym rows: its
+    ``ReachPosEnv`` with first-principles dynamics, 100 Hz env over 1 kHz physics (its simulator
+    built at 1 kHz), JAX on the CPU, hover thrust and level attitude (its vector env takes
+    thrust + attitude or force-torque, no rotor speeds); ``steps`` physics steps = ``steps / 10`` env steps."""
+    extra = os.environ.get(BENCH_SITE_ENV)
+    if extra:
+        sys.path.insert(0, extra)
+    os.environ.setdefault("JAX_PLATFORMS", "cpu")
+    import functools
+    import importlib.metadata
+
+    import jax
+    import crazyflow.envs.drone_env as drone_env
+    from crazyflow.envs import ReachPosEnv
+    from crazyflow.sim import Sim
+
+    drone_env.Sim = functools.partial(Sim, freq=1000)  # its env builds the simulator at its 500 Hz default
+    env = ReachPosEnv(num_envs=n, freq=100, dynamics="first_principles", max_episode_time=1e9)
+    assert env.n_substeps == GYM_SUB_STEPS
+    env.reset(seed=0)
+    A = np.zeros((n, 4), dtype=np.float32)
+    A[:, 3] = float(np.asarray(env.sim.data.params.mass).ravel()[0]) * 9.81  # [roll, pitch, yaw, thrust]
+
+    def run() -> None:
+        for _ in range(steps // GYM_SUB_STEPS):
+            out = env.step(A)
+        jax.block_until_ready(out[0]["pos"])
+
+    return _time(run, repeats), (f"crazyflow {importlib.metadata.version('crazyflow')} ReachPosEnv, JAX "
+                                 f"{jax.__version__} CPU, attitude actions, 100 Hz env / 1 kHz physics")
+
+
 CASES = {
     "gym_vector_rotor_speed": lambda n, s, r: case_gym_vector("rotor_speed", n, s, r),
     "gym_vector_ctbr": lambda n, s, r: case_gym_vector("ctbr", n, s, r),
+    "gym_crazyflow": case_gym_crazyflow,
     "circle_quadsim": case_circle_quadsim,
     "circle_rotorpy": case_circle_rotorpy,
     "open_loop_rk4": case_open_loop_rk4,
@@ -272,6 +312,15 @@ def _c_reference(n_batch: int, steps_single: int, steps_batch: int) -> dict[str,
         return rows
 
 
+def gym_plan(quick: bool = False) -> list[tuple[str, int, int]]:
+    """The vector-env rows of :func:`run` (case, vehicles, physics steps), crazyflow's included."""
+    plan = []
+    for case in ("gym_vector_rotor_speed", "gym_vector_ctbr", "gym_crazyflow"):
+        plan += [(case, 1, 2_000 if quick else 20_000)] if case != "gym_crazyflow" else []
+        plan += [(case, 1024, 200 if quick else 1_000), (case, 16_384, 100 if quick else 300)]
+    return plan
+
+
 def run(quick: bool = False, progress=None) -> list[Row]:
     """Run every case; returns the rows (the C reference rows included when gcc is present)."""
     big = 10_000 if quick else 100_000
@@ -284,9 +333,7 @@ def run(quick: bool = False, progress=None) -> list[Row]:
         ("closed_loop_geometric", 1, 20_000 if quick else 200_000),
         ("closed_loop_geometric", big, 20 if quick else 100),
     ]
-    for case in ("gym_vector_rotor_speed", "gym_vector_ctbr"):
-        plan += [(case, 1, 2_000 if quick else 20_000), (case, 1024, 200 if quick else 1_000),
-                 (case, 16_384, 100 if quick else 300)]
+    plan += gym_plan(quick)
     rows = []
     for case, n, steps in plan:
         if progress:
@@ -316,10 +363,13 @@ def format_table(rows: list[Row]) -> str:
            for r in rows if r.case.startswith("circle_") and r.seconds == r.seconds}
     lines = [f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.platform()}",
              f"{'case':26s} {'vehicles':>9s} {'steps':>9s} {'seconds':>9s} {'vehicle-steps/s':>16s} {'peak RSS MB':>12s}  ratio / note"]
+    crazyflow = {r.n_vehicles: r.vehicle_steps_per_s for r in rows if r.case == "gym_crazyflow" and r.seconds == r.seconds}
     for r in rows:
         ratio = ""
         if r.case == "open_loop_rk4" and r.n_vehicles in ref:
             ratio = f"{r.vehicle_steps_per_s / ref[r.n_vehicles]:.2f}x C reference; "
+        if r.case.startswith("gym_vector") and r.n_vehicles in crazyflow:
+            ratio = f"{r.vehicle_steps_per_s / crazyflow[r.n_vehicles]:.1f}x crazyflow; "
         if r.case in rtf:
             ratio = f"real-time factor {rtf[r.case]:.4g}"
             if r.case == "circle_quadsim" and "circle_rotorpy" in rtf:
