@@ -9,7 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 import quadsim.gym  # noqa: F401  (registers the environments)
 from quadsim.gym import TASK_IDS
-from quadsim.sim.stepper import ACTION_NAMES
+from quadsim.sim.stepper import ACTION_NAMES, PARALLEL_MIN_VEHICLES
 
 
 @pytest.mark.parametrize("action", ACTION_NAMES)
@@ -41,12 +41,15 @@ def test_same_seed_same_episode():
     assert not np.array_equal(a[0], c[0])
 
 
+@pytest.mark.parametrize("n", [4, PARALLEL_MIN_VEHICLES + 3])
 @pytest.mark.parametrize("action", ["rotor_speed", "ctbr"])
-def test_vector_env_equals_single_envs_to_the_bit(action):
-    """Over autoresets too (short episodes, random actions, the recover task's crashes)."""
-    n, seed, steps = 4, 11, 60
+def test_vector_env_equals_single_envs_to_the_bit(action, n):
+    """Over autoresets too (short episodes, random actions, the recover task's crashes); serial
+    kernels (4 vehicles) and parallel ones (several blocks)."""
+    seed, steps = 11, 60
     options = dict(action=action, max_steps=25)
     venv = gym.make_vec("quadsim/Recover-v0", num_envs=n, vectorization_mode="vector_entry_point", **options)
+    assert venv.unwrapped.core.sim._parallel == (n >= PARALLEL_MIN_VEHICLES)
     assert venv.metadata["autoreset_mode"] is gym.vector.AutoresetMode.SAME_STEP
     singles = [gym.make("quadsim/Recover-v0", **options) for _ in range(n)]
     obs, _ = venv.reset(seed=seed)
