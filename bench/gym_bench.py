@@ -52,7 +52,7 @@ def bench(n: int, action: str, steps: int, batches: int = 5) -> dict:
     sim = env.unwrapped.core.sim
     physics, compiled = [0.0], [0.0]
     sim.advance = _timed(sim.advance, physics)
-    originals = {name: getattr(gym_core, name) for name in ("scale_actions", "step_outputs", "step_outputs_batch")}
+    originals = {name: getattr(gym_core, name) for name in ("scale_actions", "step_outputs")}
     for name, fn in originals.items():
         setattr(gym_core, name, _timed(fn, compiled))
     walls, phys, comp = [], [], []

@@ -30,7 +30,7 @@ from typing import Any
 import numpy as np
 
 from quadsim.gym.kernels import (START_DRAWS, START_DRAWS_THROWN, moving_targets, observe, scale_actions,
-                                 start_states, step_outputs, step_outputs_batch)
+                                 start_states, step_outputs)
 from quadsim.gym.randomize import Randomizer
 from quadsim.gym.simulators import scenario_setup
 from quadsim.model.state import AttitudeModel
@@ -254,8 +254,8 @@ class TaskCore:
         Every step makes new arrays: :attr:`obs`, the three returned, and :attr:`info`
         (``position_error`` [m], ``time`` [s], ``status``); :attr:`n_done` counts the episodes
         that ended. Two compiled calls besides the physics: action scaling into the
-        simulator's held actions, and :func:`~quadsim.gym.kernels.step_outputs` (in parallel
-        when the simulator is).
+        simulator's held actions, and :func:`~quadsim.gym.kernels.step_outputs` (serial: a
+        second parallel region per step costs more than it saves when other work shares the cores).
         """
         n = self.n
         scale_actions(np.asarray(a).reshape(n, self.action_size), self._LO, self._MID, self._HI, self.P_T,
@@ -273,8 +273,7 @@ class TaskCore:
         self.truncated = truncated = np.empty(n, dtype=bool)
         info_err, info_time, info_status = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
         self.info = {"position_error": info_err, "time": info_time, "status": info_status}
-        outputs = step_outputs_batch if self.sim._parallel else step_outputs
-        self.n_done = outputs(st.X, self.P_T, self.V_T, self.prev, self._quaternion, self._all, st.STEP, sim.dt,
+        self.n_done = step_outputs(st.X, self.P_T, self.V_T, self.prev, self._quaternion, self._all, st.STEP, sim.dt,
                                    st.STATUS, self._da2, self._limits, self._weights, self.steps, self.cfg.max_steps,
                                    obs, self.err, reward, terminated, truncated, info_err, info_time, info_status)
         return reward, terminated, truncated

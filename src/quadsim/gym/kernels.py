@@ -8,13 +8,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 from quadsim.model.rotation import quat_from_euler, rot_from_quat
 from quadsim.model.state import I_P, I_Q, I_V, I_W_QUAT
-
-#: Rows per parallel block of :func:`step_outputs_batch`.
-OUTPUT_BLOCK = 256
 
 
 @njit(cache=True, error_model="numpy")
@@ -148,10 +145,15 @@ def moving_targets(figure8: bool, center: np.ndarray, radius: float, omega: floa
         V_T[i, 2] = 0.0
 
 
-@njit(inline="always", error_model="numpy")
-def _outputs_rows(X, P_T, V_T, A_prev, quaternion, rows, STEP, dt, status, da2, limits, weights, steps, max_steps, obs,
-             err, reward, terminated, truncated, info_err, info_time, info_status) -> int:
-    """:func:`step_outputs` for the vehicles ``rows``."""
+@njit(cache=True, error_model="numpy")
+def step_outputs(X: np.ndarray, P_T: np.ndarray, V_T: np.ndarray, A_prev: np.ndarray, quaternion: bool,
+                 rows: np.ndarray, STEP: np.ndarray, dt: float, status: np.ndarray, da2: np.ndarray,
+                 limits: np.ndarray, weights: np.ndarray, steps: np.ndarray, max_steps: int, obs: np.ndarray,
+                 err: np.ndarray, reward: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
+                 info_err: np.ndarray, info_time: np.ndarray, info_status: np.ndarray) -> int:
+    """Everything a step returns after the physics, in one pass over the vehicles ``rows``:
+    :func:`observe`, :func:`score`, and the info columns (position error [m], time ``STEP dt``
+    [s], status code). Returns the number of vehicles whose episode ended (terminated or truncated)."""
     observe(X, P_T, V_T, A_prev, quaternion, obs, err, rows)
     score(err, X, status, da2, limits, weights, steps, max_steps, reward, terminated, truncated, rows)
     done = 0
@@ -161,31 +163,6 @@ def _outputs_rows(X, P_T, V_T, A_prev, quaternion, rows, STEP, dt, status, da2, 
         info_status[i] = status[i]
         if terminated[i] or truncated[i]:
             done += 1
-    return done
-
-
-@njit(cache=True, error_model="numpy")
-def step_outputs(X: np.ndarray, P_T: np.ndarray, V_T: np.ndarray, A_prev: np.ndarray, quaternion: bool,
-                 rows: np.ndarray, STEP: np.ndarray, dt: float, status: np.ndarray, da2: np.ndarray,
-                 limits: np.ndarray, weights: np.ndarray, steps: np.ndarray, max_steps: int, obs: np.ndarray,
-                 err: np.ndarray, reward: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
-                 info_err: np.ndarray, info_time: np.ndarray, info_status: np.ndarray) -> int:
-    """Everything a step returns after the physics, in one pass over the vehicles ``rows`` (all):
-    :func:`observe`, :func:`score`, and the info columns (position error [m], time ``STEP dt``
-    [s], status code). Returns the number of vehicles whose episode ended (terminated or truncated)."""
-    return _outputs_rows(X, P_T, V_T, A_prev, quaternion, rows, STEP, dt, status, da2, limits, weights, steps,
-                         max_steps, obs, err, reward, terminated, truncated, info_err, info_time, info_status)
-
-
-@njit(cache=True, parallel=True, error_model="numpy")
-def step_outputs_batch(X, P_T, V_T, A_prev, quaternion, rows, STEP, dt, status, da2, limits, weights, steps, max_steps,
-                       obs, err, reward, terminated, truncated, info_err, info_time, info_status) -> int:
-    """:func:`step_outputs` with blocks of :data:`OUTPUT_BLOCK` rows in parallel (``prange``)."""
-    done = 0
-    for b in prange((rows.shape[0] + OUTPUT_BLOCK - 1) // OUTPUT_BLOCK):
-        r = rows[b * OUTPUT_BLOCK:min((b + 1) * OUTPUT_BLOCK, rows.shape[0])]
-        done += _outputs_rows(X, P_T, V_T, A_prev, quaternion, r, STEP, dt, status, da2, limits, weights, steps,
-                              max_steps, obs, err, reward, terminated, truncated, info_err, info_time, info_status)
     return done
 
 
