@@ -8,8 +8,10 @@ autoreset, info), physics vehicle-steps/s, the time of one step, and where it go
 the simulator's compiled step (``BatchSimulator.advance``: kernel and argument passing),
 ``rest`` everything else (``= step - physics``), split into ``compiled`` (the other two
 compiled calls: action scaling, and observation + reward + termination + info) and ``python``
-(the Python around them: ``rest - compiled``). Times are the median over the timed steps'
-batches; warm-up steps (compilation) are not timed. ``--crazyflow`` adds crazyflow's vector env
+(the Python around them: ``rest - compiled``). Times are the median over 5 batches of timed
+steps, ``best/s`` the env-steps/s of the fastest batch (on a machine shared with other work the
+median can be several times slower: a parallel step waits for both threads to get a core);
+warm-up steps (compilation) are not timed. ``--crazyflow`` adds crazyflow's vector env
 on the same task (``quadsim.benchmark.case_gym_crazyflow``, its own process) for the sizes from
 1,024 and prints the ratio.
 """
@@ -69,7 +71,8 @@ def bench(n: int, action: str, steps: int, batches: int = 5) -> dict:
         for name, fn in originals.items():
             setattr(gym_core, name, fn)
     wall, kernel, other = statistics.median(walls), statistics.median(phys), statistics.median(comp)
-    return {"n": n, "action": action, "env_steps_s": n / wall, "physics_steps_s": n * sim.n_sub / wall,
+    return {"n": n, "action": action, "env_steps_s": n / wall, "best_s": n / min(walls),
+            "physics_steps_s": n * sim.n_sub / wall,
             "step_ms": wall * 1e3, "physics_ms": kernel * 1e3, "rest_us": (wall - kernel) * 1e6,
             "compiled_us": other * 1e6, "python_us": (wall - kernel - other) * 1e6}
 
@@ -82,14 +85,14 @@ def main() -> None:
     args = ap.parse_args()
     print(f"cores: {os.cpu_count()}, numba threads: {__import__('numba').get_num_threads()}, "
           f"load average: {os.getloadavg()[0]:.1f}")
-    print(f"{'vehicles':>9} {'action':>12} {'env-steps/s':>12} {'physics/s':>12} {'step ms':>9} {'physics ms':>11}"
+    print(f"{'vehicles':>9} {'action':>12} {'env-steps/s':>12} {'best/s':>10} {'physics/s':>12} {'step ms':>9} {'physics ms':>11}"
           f" {'rest us':>9} {'compiled us':>12} {'python us':>10}")
     ours = {}
     for action in ("rotor_speed", "ctbr"):
         for n in args.sizes:
             r = bench(n, action, args.steps if n < 16384 else max(10, args.steps // 10))
             ours[(action, n)] = r["env_steps_s"]
-            print(f"{r['n']:>9} {r['action']:>12} {r['env_steps_s']:>12.4g} {r['physics_steps_s']:>12.4g}"
+            print(f"{r['n']:>9} {r['action']:>12} {r['env_steps_s']:>12.4g} {r['best_s']:>10.4g} {r['physics_steps_s']:>12.4g}"
                   f" {r['step_ms']:>9.3f} {r['physics_ms']:>11.3f} {r['rest_us']:>9.1f} {r['compiled_us']:>12.1f}"
                   f" {r['python_us']:>10.1f}", flush=True)
     if args.crazyflow:
@@ -101,7 +104,7 @@ def main() -> None:
                 print(f"crazyflow {n}: {row.note}")
                 continue
             env_steps = row.vehicle_steps_per_s / GYM_SUB_STEPS
-            print(f"{n:>9} {'crazyflow':>12} {env_steps:>12.4g} {row.vehicle_steps_per_s:>12.4g}  quadsim "
+            print(f"{n:>9} {'crazyflow':>12} {env_steps:>12.4g} {'':>10} {row.vehicle_steps_per_s:>12.4g}  quadsim "
                   f"rotor_speed {ours[('rotor_speed', n)] / env_steps:.1f}x, ctbr {ours[('ctbr', n)] / env_steps:.1f}x"
                   f" ({row.note})")
 
