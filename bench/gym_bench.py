@@ -8,7 +8,11 @@ autoreset, info), physics vehicle-steps/s, the time of one step, and where it go
 the simulator's compiled step (``BatchSimulator.advance``: kernel and argument passing),
 ``rest`` everything else (``= step - physics``), split into ``compiled`` (the other two
 compiled calls: action scaling, and observation + reward + termination + info) and ``python``
-(the Python around them: ``rest - compiled``). Times are the median over 5 batches of timed
+(the Python around them: ``rest - compiled``), and ``python cpu`` the main thread's CPU time
+in that Python (``time.thread_time``: what the Python costs, without the waits for a core that
+inflate the wall times on a shared machine), which includes the autoresets (``resets/step``:
+vehicles whose episode ended, on this task crashes into the ground after a few seconds of the
+zero action from a tilted start). Times are the median over 5 batches of timed
 steps, ``best/s`` the env-steps/s of the fastest batch (on a machine shared with other work the
 median can be several times slower: a parallel step waits for both threads to get a core);
 warm-up steps (compilation) are not timed. ``--crazyflow`` adds crazyflow's vector env
@@ -38,9 +42,11 @@ def _env(n: int, action: str):
 
 
 def _timed(fn, spent: list[float]):
+    """``fn`` adding its wall time to ``spent[0]`` and the calling thread's CPU time to ``spent[1]``."""
     def call(*args):
-        t = time.perf_counter()
+        t, c = time.perf_counter(), time.thread_time()
         out = fn(*args)
+        spent[1] += time.thread_time() - c
         spent[0] += time.perf_counter() - t
         return out
     return call
@@ -52,18 +58,21 @@ def bench(n: int, action: str, steps: int, batches: int = 5) -> dict:
     for _ in range(5):
         env.step(A)
     sim = env.unwrapped.core.sim
-    physics, compiled = [0.0], [0.0]
+    physics, compiled = [0.0, 0.0], [0.0, 0.0]
     sim.advance = _timed(sim.advance, physics)
     originals = {name: getattr(gym_core, name) for name in ("scale_actions", "step_outputs")}
     for name, fn in originals.items():
         setattr(gym_core, name, _timed(fn, compiled))
-    walls, phys, comp = [], [], []
+    walls, phys, comp, cpu = [], [], [], []
+    core, resets = env.unwrapped.core, 0
     try:
         for _ in range(batches):
-            physics[0] = compiled[0] = 0.0
-            t0 = time.perf_counter()
+            physics[:] = compiled[:] = [0.0, 0.0]
+            t0, c0 = time.perf_counter(), time.thread_time()
             for _ in range(steps):
                 env.step(A)
+                resets += core.n_done
+            cpu.append((time.thread_time() - c0 - physics[1] - compiled[1]) / steps)
             walls.append((time.perf_counter() - t0) / steps)
             phys.append(physics[0] / steps)
             comp.append(compiled[0] / steps)
@@ -74,7 +83,8 @@ def bench(n: int, action: str, steps: int, batches: int = 5) -> dict:
     return {"n": n, "action": action, "env_steps_s": n / wall, "best_s": n / min(walls),
             "physics_steps_s": n * sim.n_sub / wall,
             "step_ms": wall * 1e3, "physics_ms": kernel * 1e3, "rest_us": (wall - kernel) * 1e6,
-            "compiled_us": other * 1e6, "python_us": (wall - kernel - other) * 1e6}
+            "compiled_us": other * 1e6, "python_us": (wall - kernel - other) * 1e6,
+            "python_cpu_us": statistics.median(cpu) * 1e6, "resets": resets / (batches * steps)}
 
 
 def main() -> None:
@@ -86,7 +96,7 @@ def main() -> None:
     print(f"cores: {os.cpu_count()}, numba threads: {__import__('numba').get_num_threads()}, "
           f"load average: {os.getloadavg()[0]:.1f}")
     print(f"{'vehicles':>9} {'action':>12} {'env-steps/s':>12} {'best/s':>10} {'physics/s':>12} {'step ms':>9} {'physics ms':>11}"
-          f" {'rest us':>9} {'compiled us':>12} {'python us':>10}")
+          f" {'rest us':>9} {'compiled us':>12} {'python us':>10} {'python cpu us':>14} {'resets/step':>11}")
     ours = {}
     for action in ("rotor_speed", "ctbr"):
         for n in args.sizes:
@@ -94,7 +104,7 @@ def main() -> None:
             ours[(action, n)] = r["env_steps_s"]
             print(f"{r['n']:>9} {r['action']:>12} {r['env_steps_s']:>12.4g} {r['best_s']:>10.4g} {r['physics_steps_s']:>12.4g}"
                   f" {r['step_ms']:>9.3f} {r['physics_ms']:>11.3f} {r['rest_us']:>9.1f} {r['compiled_us']:>12.1f}"
-                  f" {r['python_us']:>10.1f}", flush=True)
+                  f" {r['python_us']:>10.1f} {r['python_cpu_us']:>14.1f} {r['resets']:>11.2f}", flush=True)
     if args.crazyflow:
         from quadsim.benchmark import GYM_SUB_STEPS, _run_child
 

@@ -102,7 +102,9 @@ def test_start_states_equal_uniform_draws_to_the_bit(thrown):
     x0 = np.r_[np.zeros(6), 1.0, np.zeros(6)]
     got, want = np.tile(x0, (k, 1)), np.tile(x0, (k, 1))
     U = np.array([np.random.default_rng(s).random(START_DRAWS_THROWN if thrown else START_DRAWS) for s in range(k)])
-    start_states(U, thrown, widths, P_T0, V_T0, got)
+    steps, prev = np.ones(k, dtype=np.int64), np.ones((k, 4))
+    start_states(U, np.arange(k), thrown, widths, P_T0, V_T0, got, steps, prev)
+    assert not steps.any() and not prev.any()
     P, V, E, W = np.empty((k, 3)), np.empty((k, 3)), np.zeros((k, 3)), np.empty((k, 3))
     for s in range(k):
         rng = np.random.default_rng(s)

@@ -229,12 +229,9 @@ class TaskCore:
             if self.randomizer is not None:
                 self.sim.set_params(int(i), self.randomizer.draw(rng))
             U[j] = rng.random(self._n_draws)
-        X = self._X0[idx]
-        start_states(U, cfg.task == "recover", self._start_widths, self._P_T0, self._V_T0, X)
-        self._X0[idx] = X
+        start_states(U, idx, cfg.task == "recover", self._start_widths, self._P_T0, self._V_T0, self._X0, self.steps,
+                     self.prev)
         self.sim.reset(self._X0, mask=mask)
-        self.steps[idx] = 0
-        self.prev[idx] = 0.0
         if mask is None:
             self.obs = np.empty((self.n, self.obs_size), dtype=np.float32)
         if self._moving:

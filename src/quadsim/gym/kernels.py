@@ -172,10 +172,12 @@ START_DRAWS, START_DRAWS_THROWN = 11, 12
 
 
 @njit(cache=True, error_model="numpy")
-def start_states(U: np.ndarray, thrown: bool, half_width: np.ndarray, P_T0: np.ndarray, V_T0: np.ndarray,
-                 X: np.ndarray) -> None:
-    """Episode starts from uniform draws ``U`` (k, :data:`START_DRAWS` or :data:`START_DRAWS_THROWN`)
-    in [0, 1), one row per vehicle, into the quaternion-form states ``X`` (k, nx) (other columns untouched).
+def start_states(U: np.ndarray, rows: np.ndarray, thrown: bool, half_width: np.ndarray, P_T0: np.ndarray,
+                 V_T0: np.ndarray, X: np.ndarray, steps: np.ndarray, prev: np.ndarray) -> None:
+    """Episode starts of the vehicles ``rows`` from uniform draws ``U`` (k, :data:`START_DRAWS`
+    or :data:`START_DRAWS_THROWN`) in [0, 1), row j for vehicle ``rows[j]``: its quaternion-form
+    state row of ``X`` (N, nx) (other columns untouched), its step count and previous action
+    (N, na) set to zero.
 
     Each draw u becomes :math:`lo + (hi - lo)\,u` on [lo, hi] = [-w, w], ``half_width`` =
     (position [m], velocity [m/s], tilt [rad], yaw [rad], rate [rad/s]) - the arithmetic of
@@ -185,6 +187,7 @@ def start_states(U: np.ndarray, thrown: bool, half_width: np.ndarray, P_T0: np.n
     """
     k = U.shape[0]
     P, V, E, W = np.empty((k, 3)), np.empty((k, 3)), np.zeros((k, 3)), np.empty((k, 3))
+    Xk = np.empty((k, X.shape[1]))
     for j in range(k):
         u = U[j]
         for c in range(3):
@@ -201,4 +204,13 @@ def start_states(U: np.ndarray, thrown: bool, half_width: np.ndarray, P_T0: np.n
             m = 9
         for c in range(3):
             W[j, c] = (-1.0 + (1.0 - -1.0) * u[m + c]) * half_width[4]
-    initial_states(P, V, E, W, X)
+        for c in range(X.shape[1]):
+            Xk[j, c] = X[rows[j], c]
+    initial_states(P, V, E, W, Xk)
+    for j in range(k):
+        i = rows[j]
+        for c in range(X.shape[1]):
+            X[i, c] = Xk[j, c]
+        steps[i] = 0
+        for c in range(prev.shape[1]):
+            prev[i, c] = 0.0

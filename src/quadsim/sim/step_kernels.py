@@ -384,3 +384,21 @@ def step_effects_batch(plants, fx, gains, alloc, mode: int, stages: int, dt: flo
     """:func:`step_effects` with the vehicles in parallel (``prange``)."""
     for i in prange(st.X.shape[0]):
         _effects_vehicle(i, plants, fx, StepControl(gains, alloc), mode, stages, dt, n_sub, inner_every, A, st, sc)
+
+
+@njit(cache=True, error_model="numpy")
+def reset_rows(rows: np.ndarray, x: np.ndarray, X: np.ndarray, STEP: np.ndarray, CS: np.ndarray, W2: np.ndarray,
+               STATUS: np.ndarray) -> None:
+    """Put the vehicles ``rows`` at time 0: state row ``x[i]`` (``x`` (N, nx)) or ``x[0]`` (``x``
+    (1, nx)), controller state and held command cleared, status COMPLETED (:class:`StepState` fields)."""
+    one = x.shape[0] == 1
+    for i in rows:
+        src = x[0] if one else x[i]
+        for c in range(X.shape[1]):
+            X[i, c] = src[c]
+        STEP[i] = 0
+        for c in range(CS.shape[1]):
+            CS[i, c] = 0.0
+        for c in range(W2.shape[1]):
+            W2[i, c] = 0.0
+        STATUS[i] = _COMPLETED

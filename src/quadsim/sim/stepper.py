@@ -43,8 +43,8 @@ from quadsim.sim.columns import trajectory_table
 from quadsim.sim.result import column_names
 from quadsim.sim.setup import Setup
 from quadsim.integrate.batch import BLOCK
-from quadsim.sim.step_kernels import (ActionMode, StepControl, StepPlants, StepState, scratch, step_effects,
-                                      step_effects_batch, step_plain, step_plain_batch)
+from quadsim.sim.step_kernels import (ActionMode, StepControl, StepPlants, StepState, reset_rows, scratch,
+                                      step_effects, step_effects_batch, step_plain, step_plain_batch)
 
 #: Rotor-speed ceiling of a setup that names none (open loop without motor limits): this multiple
 #: of the hover speed (thrust-to-weight 4).
@@ -224,11 +224,7 @@ class BatchSimulator:
             raise ValueError(f"state: {x.shape[-1]} columns, the plant has {st.X.shape[1]} ({', '.join(self.state_columns)})")
         if x.ndim == 2 and x.shape[0] != self.n:
             raise ValueError(f"state: {x.shape[0]} rows for n = {self.n} vehicles")
-        st.X[idx] = x if x.ndim == 1 else x[idx]
-        st.STEP[idx] = 0
-        st.CS[idx] = 0.0
-        st.W2[idx] = 0.0
-        st.STATUS[idx] = int(RunStatus.COMPLETED)
+        reset_rows(idx, np.ascontiguousarray(x.reshape(-1, x.shape[-1])), st.X, st.STEP, st.CS, st.W2, st.STATUS)
 
     def step(self, action: np.ndarray) -> None:
         """Advance every running vehicle one control period under ``action`` (N, :attr:`action_size`)."""
