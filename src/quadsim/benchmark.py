@@ -7,6 +7,7 @@ triggers (cached) compilation. Figures are vehicle-steps per second.
 
 from __future__ import annotations
 
+import atexit
 import json
 import os
 import platform
@@ -197,6 +198,9 @@ def case_gym_crazyflow(n: int, steps: int, repeats: int) -> tuple[float, str]:
     from crazyflow.sim import Sim
 
     drone_env.Sim = functools.partial(Sim, freq=1000)  # its env builds the simulator at its 500 Hz default
+    scratch_dir = tempfile.mkdtemp(prefix="quadsim-bench-")  # MuJoCo writes MUJOCO_LOG.TXT into the working folder
+    atexit.register(shutil.rmtree, scratch_dir, True)
+    os.chdir(scratch_dir)
     env = ReachPosEnv(num_envs=n, freq=100, dynamics="first_principles", max_episode_time=1e9)
     assert env.n_substeps == GYM_SUB_STEPS
     env.reset(seed=0)

@@ -31,6 +31,7 @@ import numpy as np
 from quadsim.control.allocation import AllocScheme, allocation_inputs, allocation_matrices
 from quadsim.control.layout import CS_SIZE, CtrlKind
 from quadsim.control.tuning import authority, default_geometric, pack_geometric
+from quadsim.integrate.batch import BLOCK
 from quadsim.integrate.rk import kernel_stages
 from quadsim.integrate.status import RunStatus
 from quadsim.integrate.tableau import FIXED_STEP
@@ -42,7 +43,6 @@ from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.result import column_names
 from quadsim.sim.setup import Setup
-from quadsim.integrate.batch import BLOCK
 from quadsim.sim.step_kernels import (ActionMode, StepControl, StepPlants, StepState, reset_rows, scratch,
                                       step_effects, step_effects_batch, step_plain, step_plain_batch)
 
