@@ -12,7 +12,8 @@ compiled calls: action scaling, and observation + reward + termination + info) a
 in that Python (``time.thread_time``: what the Python costs, without the waits for a core that
 inflate the wall times on a shared machine), which includes the autoresets (``resets/step``:
 vehicles whose episode ended, on this task crashes into the ground after a few seconds of the
-zero action from a tilted start). Times are the median over 5 batches of timed
+zero action from a tilted start; ``--calm`` starts every vehicle at rest on the target, so
+none ends). Times are the median over 5 batches of timed
 steps, ``best/s`` the env-steps/s of the fastest batch (on a machine shared with other work the
 median can be several times slower: a parallel step waits for both threads to get a core);
 warm-up steps (compilation) are not timed. ``--crazyflow`` adds crazyflow's vector env
@@ -34,9 +35,13 @@ import quadsim.gym  # noqa: F401
 import quadsim.gym.core as gym_core
 
 
-def _env(n: int, action: str):
+#: ``--calm``: every vehicle starts at rest on the target, so the zero action hovers and no episode ends.
+CALM = dict(start_position=0.0, start_velocity=0.0, start_tilt_deg=0.0, start_rate=0.0)
+
+
+def _env(n: int, action: str, calm: bool = False):
     env = gym.make_vec("quadsim/Hover-v0", num_envs=n, vectorization_mode="vector_entry_point", action=action,
-                       max_steps=10_000, max_distance=1e9)
+                       max_steps=10_000, max_distance=1e9, **(CALM if calm else {}))
     env.reset(seed=0)
     return env
 
@@ -52,8 +57,8 @@ def _timed(fn, spent: list[float]):
     return call
 
 
-def bench(n: int, action: str, steps: int, batches: int = 5) -> dict:
-    env = _env(n, action)
+def bench(n: int, action: str, steps: int, batches: int = 5, calm: bool = False) -> dict:
+    env = _env(n, action, calm)
     A = np.zeros(env.action_space.shape, dtype=np.float32)
     for _ in range(5):
         env.step(A)
@@ -92,6 +97,7 @@ def main() -> None:
     ap.add_argument("--sizes", type=int, nargs="+", default=[1, 1024, 16384])
     ap.add_argument("--steps", type=int, default=100, help="timed steps per batch (a tenth from 16,384 vehicles)")
     ap.add_argument("--crazyflow", action="store_true", help="also time crazyflow's vector env on the same task")
+    ap.add_argument("--calm", action="store_true", help="start every vehicle at rest on the target (no autoresets)")
     args = ap.parse_args()
     print(f"cores: {os.cpu_count()}, numba threads: {__import__('numba').get_num_threads()}, "
           f"load average: {os.getloadavg()[0]:.1f}")
@@ -100,7 +106,7 @@ def main() -> None:
     ours = {}
     for action in ("rotor_speed", "ctbr"):
         for n in args.sizes:
-            r = bench(n, action, args.steps if n < 16384 else max(10, args.steps // 10))
+            r = bench(n, action, args.steps if n < 16384 else max(10, args.steps // 10), calm=args.calm)
             ours[(action, n)] = r["env_steps_s"]
             print(f"{r['n']:>9} {r['action']:>12} {r['env_steps_s']:>12.4g} {r['best_s']:>10.4g} {r['physics_steps_s']:>12.4g}"
                   f" {r['step_ms']:>9.3f} {r['physics_ms']:>11.3f} {r['rest_us']:>9.1f} {r['compiled_us']:>12.1f}"
