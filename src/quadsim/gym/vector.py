@@ -1,9 +1,11 @@
 """The native ``gymnasium.vector.VectorEnv`` on the batch stepper (``gymnasium.make_vec(...)``).
 
-All vehicles advance in one compiled call per step (``numba.prange`` over vehicles). Autoreset
-mode **same step** (``metadata["autoreset_mode"]``): a vehicle whose episode ends is reset
-inside that ``step``; the returned observation is the new episode's first, the last one is in
-``infos["final_obs"]`` (rows where ``infos["_final_obs"]``), its info in ``infos["final_info"]``.
+All vehicles advance in one compiled call per step (:mod:`quadsim.sim.step_kernels`: blocks of
+vehicles in parallel); every ``step`` returns new arrays (observation, reward, flags, info), so
+none needs copying. Autoreset mode **same step** (``metadata["autoreset_mode"]``): a vehicle
+whose episode ends is reset inside that ``step``; the returned observation is the new episode's
+first, the last one is in ``infos["final_obs"]`` (rows where ``infos["_final_obs"]``), its info
+in ``infos["final_info"]``.
 ``reset(seed=s)`` seeds vehicle i's episode generator with ``s + i`` (a list seeds each), the
 generator a single :class:`~quadsim.gym.env.QuadEnv` reset with that seed gets, so vehicle i
 flies the episodes of that single env to the bit.
