@@ -222,8 +222,8 @@ class BatchSimulator:
         x = self.setup.x0 if state is None else np.asarray(state, dtype=float)
         if x.shape[-1] != st.X.shape[1]:
             raise ValueError(f"state: {x.shape[-1]} columns, the plant has {st.X.shape[1]} ({', '.join(self.state_columns)})")
-        if x.ndim == 2 and x.shape[0] != self.n:
-            raise ValueError(f"state: {x.shape[0]} rows for n = {self.n} vehicles")
+        if x.ndim not in (1, 2) or (x.ndim == 2 and x.shape[0] != self.n):
+            raise ValueError(f"state: shape {x.shape}; give (nx,) or ({self.n}, nx) for n = {self.n} vehicles")
         reset_rows(idx, np.ascontiguousarray(x.reshape(-1, x.shape[-1])), st.X, st.STEP, st.CS, st.W2, st.STATUS)
 
     def step(self, action: np.ndarray) -> None:
