@@ -1,0 +1,210 @@
+"""Train PPO (scripts/ppo.py, JAX) on a quadsim vector env; optional extra ``train``.
+
+    .venv/bin/pip install -e ".[gym,train]"
+    PYTHONPATH=src python scripts/train_ppo.py --task hover --out out/ppo-hover
+    PYTHONPATH=src python scripts/train_ppo.py --task track --out out/ppo-figure8
+
+Trains on ``--envs`` vehicles of ``quadsim/Hover-v0`` / ``quadsim/Track-v0`` (the Crazyflie 2.1
+preset by default) until ``--env-steps`` agent steps or ``--time-limit`` seconds, evaluating the
+deterministic policy every ``--eval-every`` iterations on ``--eval-envs`` fresh episodes (seeds
+apart from the training seeds; evaluation time is not training time). Writes into ``--out``:
+``policy.npz`` (scripts/fly_policy.py reads it), ``curve.csv`` (one row per iteration),
+``eval.csv`` (the evaluations), ``learning_curve.png``, ``summary.json`` (hyper-parameters,
+wall times, the final evaluation), and the run folder ``flight/`` of one deterministic episode
+(``quadsim view OUT/flight``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import dataclasses
+import json
+import os
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+#: The base scenario of the training: the Crazyflie 2.1 preset, geometric controller gains and
+#: limits for the closed-loop actions, 1 kHz physics (as quadsim.gym's default base, other preset).
+CRAZYFLIE21 = {
+    "name": "gym-crazyflie21",
+    "vehicle": {"preset": "crazyflie21"},
+    "controller": {"type": "geometric"},
+    "reference": {"type": "setpoint", "position": [0.0, 0.0, -1.0]},
+    "simulation": {"duration": 10.0, "dt": 0.001},
+}
+ENV_IDS = {"hover": "quadsim/Hover-v0", "track": "quadsim/Track-v0"}
+
+
+def parse(argv=None) -> argparse.Namespace:
+    from ppo import PPOConfig
+
+    d = PPOConfig()
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--task", choices=sorted(ENV_IDS), default="hover")
+    ap.add_argument("--action", default="ctbr", help="action abstraction of the env (docs/gym.md)")
+    ap.add_argument("--shape", default="figure8", help="track task: figure8 or circle")
+    ap.add_argument("--max-steps", type=int, default=500, help="agent steps per episode (100 Hz)")
+    ap.add_argument("--env-steps", type=float, default=20e6, help="stop after this many agent steps")
+    ap.add_argument("--time-limit", type=float, default=540.0, help="stop after this many seconds of training")
+    ap.add_argument("--envs", type=int, default=d.num_envs)
+    ap.add_argument("--rollout", type=int, default=d.rollout_steps, help="agent steps per env per iteration")
+    ap.add_argument("--epochs", type=int, default=d.epochs)
+    ap.add_argument("--minibatches", type=int, default=d.minibatches)
+    ap.add_argument("--gamma", type=float, default=d.gamma)
+    ap.add_argument("--lam", type=float, default=d.lam)
+    ap.add_argument("--clip", type=float, default=d.clip)
+    ap.add_argument("--lr", type=float, default=d.lr)
+    ap.add_argument("--lr-final", type=float, default=d.lr_final)
+    ap.add_argument("--vf-coef", type=float, default=d.vf_coef)
+    ap.add_argument("--ent-coef", type=float, default=d.ent_coef)
+    ap.add_argument("--max-grad-norm", type=float, default=d.max_grad_norm)
+    ap.add_argument("--hidden", type=int, nargs="+", default=list(d.hidden))
+    ap.add_argument("--log-std", type=float, default=d.log_std_init, help="initial log standard deviation")
+    ap.add_argument("--reward-scale", type=float, default=d.reward_scale)
+    ap.add_argument("--eval-every", type=int, default=25, help="iterations between evaluations (0: only at the end)")
+    ap.add_argument("--eval-envs", type=int, default=128)
+    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--out", default="out/ppo", help="output folder (created; out/ is git-ignored)")
+    ap.add_argument("--quiet", action="store_true")
+    args = ap.parse_args(argv)
+    if args.envs % args.minibatches or args.envs < 1:
+        ap.error(f"--envs: must be a positive multiple of --minibatches ({args.minibatches}), got {args.envs}")
+    return args
+
+
+def config(args) -> "PPOConfig":  # noqa: F821
+    from ppo import PPOConfig
+
+    return PPOConfig(num_envs=args.envs, rollout_steps=args.rollout, epochs=args.epochs, minibatches=args.minibatches,
+                     gamma=args.gamma, lam=args.lam, clip=args.clip, lr=args.lr, lr_final=args.lr_final,
+                     vf_coef=args.vf_coef, ent_coef=args.ent_coef, max_grad_norm=args.max_grad_norm,
+                     hidden=tuple(args.hidden), log_std_init=args.log_std, reward_scale=args.reward_scale)
+
+
+def env_options(args) -> dict:
+    opts = {"task": args.task, "action": args.action, "max_steps": args.max_steps, "scenario": CRAZYFLIE21}
+    if args.task == "track":
+        opts["shape"] = args.shape
+    return opts
+
+
+def plot_curve(curve: list[dict], evals: list[dict], title: str, path: Path) -> None:
+    """Training episodes' mean position error and the evaluations' against wall time (log scale)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(1, 2, figsize=(9, 3.4), dpi=90)
+    t = [c["wall_s"] / 60 for c in curve if c["episodes"]]
+    ax1.plot(t, [c["episode_return"] for c in curve if c["episodes"]], lw=1)
+    ax1.set_xlabel("training wall time [min]")
+    ax1.set_ylabel("episode return (training)")
+    ax1.grid(alpha=0.3)
+    ax2.semilogy(t, [100 * c["episode_error"] for c in curve if c["episodes"]], lw=1, label="training episodes")
+    if evals:
+        ax2.semilogy([e["wall_s"] / 60 for e in evals], [100 * e["error_mean"] for e in evals], "o-", ms=3,
+                     label="evaluation, whole episode")
+        ax2.semilogy([e["wall_s"] / 60 for e in evals], [100 * e["error_second_half"] for e in evals], "s--", ms=3,
+                     label="evaluation, second half")
+    ax2.axhline(5.0, color="k", lw=0.8, ls=":")
+    ax2.set_xlabel("training wall time [min]")
+    ax2.set_ylabel("mean position error [cm]")
+    ax2.grid(alpha=0.3, which="both")
+    ax2.legend(fontsize=7)
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    args = parse(argv)
+    try:
+        import jax  # noqa: F401
+        import optax  # noqa: F401
+    except ImportError as exc:
+        print(f"error: the train extra is not installed ({exc.name} missing): pip install -e '.[gym,train]'",
+              file=sys.stderr)
+        return 2
+    import quadsim
+    from fly_policy import fly, make_env, save_policy
+    from ppo import PPO, evaluate
+
+    cfg = config(args)
+    out = Path(args.out)
+    out.mkdir(parents=True, exist_ok=True)
+    meta = {"env_id": ENV_IDS[args.task], "env_options": env_options(args), "hidden": list(cfg.hidden),
+            "ppo": dataclasses.asdict(cfg)}
+    env = make_env(meta, num_envs=cfg.num_envs)
+    eval_env = make_env(meta, num_envs=args.eval_envs)
+    per_iter = cfg.num_envs * cfg.rollout_steps
+    iterations = max(1, int(args.env_steps // per_iter))
+    learner = PPO(env, cfg, iterations, seed=args.seed)
+    load = os.getloadavg()
+    curve, evals = [], []
+    t0 = time.perf_counter()
+    eval_time = 0.0
+
+    def run_eval(log_wall: float) -> dict:
+        nonlocal eval_time
+        te = time.perf_counter()
+        res = evaluate(learner.policy_file(meta), eval_env, seed=10_000_000 + args.seed, steps=args.max_steps)
+        eval_time += time.perf_counter() - te
+        res.update(iteration=learner.iteration, env_steps=learner.env_steps, wall_s=log_wall)
+        evals.append(res)
+        if not args.quiet:
+            print(f"  eval @ {log_wall:6.1f} s: error {100 * res['error_mean']:.2f} cm (second half "
+                  f"{100 * res['error_second_half']:.2f} cm), crashed {res['crashed']}/{res['episodes']}", flush=True)
+        return res
+
+    for it in range(iterations):
+        log = learner.iterate(t0 + eval_time)
+        row = {"iteration": log.iteration, "env_steps": log.env_steps, "wall_s": log.wall_s, "episodes": log.episodes,
+               "episode_return": log.episode_return, "episode_error": log.episode_error, **log.stats}
+        curve.append(row)
+        if not all(np.isfinite(v) for k, v in log.stats.items()):
+            print(f"error: non-finite loss at iteration {log.iteration}: {log.stats}", file=sys.stderr)
+            return 1
+        if not args.quiet and (it % 10 == 0 or it == iterations - 1):
+            print(f"iter {log.iteration:4d}  steps {log.env_steps / 1e6:6.2f} M  {log.wall_s:6.1f} s  return "
+                  f"{log.episode_return:8.2f}  error {100 * log.episode_error:6.2f} cm  kl {log.stats['approx_kl']:.4f}  "
+                  f"std {np.exp(np.asarray(learner.params['log_std'])).mean():.3f}", flush=True)
+        if args.eval_every and log.iteration % args.eval_every == 0:
+            run_eval(log.wall_s)
+        if log.wall_s > args.time_limit:
+            break
+    train_wall = time.perf_counter() - t0 - eval_time
+    final = run_eval(train_wall)
+    policy = learner.policy_file({**meta, "train": {"env_steps": learner.env_steps, "wall_s": train_wall,
+                                                    "final_eval": final}})
+    save_policy(out / "policy.npz", policy)
+    for name, rows in (("curve.csv", curve), ("eval.csv", evals)):
+        with (out / name).open("w", newline="") as fh:
+            w = csv.DictWriter(fh, fieldnames=list(rows[0]))
+            w.writeheader()
+            w.writerows(rows)
+    title = (f"PPO, {args.task}{' ' + args.shape if args.task == 'track' else ''}, {args.action}, crazyflie21, "
+             f"{cfg.num_envs} envs: {learner.env_steps / 1e6:.1f} M steps in {train_wall / 60:.1f} min")
+    plot_curve(curve, evals, title, out / "learning_curve.png")
+    result, err = fly(policy, seed=args.seed)
+    quadsim.write_results(result, out / "flight")
+    summary = {"args": vars(args), "ppo": dataclasses.asdict(cfg), "iterations": learner.iteration,
+               "env_steps": learner.env_steps, "train_wall_s": train_wall, "eval_wall_s": eval_time,
+               "loadavg_start": load, "loadavg_end": os.getloadavg(), "final_eval": final,
+               "flight_error_mean": err}
+    (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
+    print(f"trained {learner.env_steps / 1e6:.2f} M steps in {train_wall:.1f} s (+{eval_time:.1f} s evaluation; "
+          f"load {load[0]:.1f} -> {os.getloadavg()[0]:.1f}); deterministic policy on {final['episodes']} fresh "
+          f"episodes: mean position error {100 * final['error_mean']:.2f} cm (median {100 * final['error_median']:.2f}, "
+          f"second half {100 * final['error_second_half']:.2f}, final {100 * final['error_final']:.2f}), crashed "
+          f"{final['crashed']}; wrote {out}/ (quadsim view {out / 'flight'})")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
