@@ -58,7 +58,7 @@ class PPOConfig:
     lam: float = 0.95  # GAE lambda
     clip: float = 0.2  # epsilon of the clipped surrogate
     lr: float = 1e-3  # Adam step size, decaying linearly to lr_final over the run
-    lr_final: float = 1e-4
+    lr_final: float = 0.0
     vf_coef: float = 0.5  # c_1
     ent_coef: float = 0.0  # c_2
     max_grad_norm: float = 0.5
@@ -129,10 +129,17 @@ def loss(params, batch, cfg: PPOConfig):
     return total, stats
 
 
-def make_optimizer(cfg: PPOConfig, total_updates: int):
-    """Adam with global gradient-norm clipping and a linear step-size decay over ``total_updates``."""
-    schedule = optax.linear_schedule(cfg.lr, cfg.lr_final, max(1, total_updates))
-    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), optax.adam(schedule, eps=1e-5))
+def make_optimizer(cfg: PPOConfig):
+    """Adam with global gradient-norm clipping; its step size is set before every update
+    (:meth:`PPO.iterate`: linear decay over the run's budget of steps or time)."""
+    adam = optax.inject_hyperparams(optax.adam)(learning_rate=cfg.lr, eps=1e-5)
+    return optax.chain(optax.clip_by_global_norm(cfg.max_grad_norm), adam)
+
+
+def set_learning_rate(opt_state, lr: float):
+    """``opt_state`` of :func:`make_optimizer` with the step size ``lr``."""
+    opt_state[1].hyperparams["learning_rate"] = jnp.asarray(lr, jnp.float32)
+    return opt_state
 
 
 def make_update(cfg: PPOConfig, opt) -> Callable:
@@ -216,7 +223,7 @@ class IterationLog:
 class PPO:
     """A PPO learner on one vector env (``gymnasium.make_vec(..., vectorization_mode="vector_entry_point")``)."""
 
-    def __init__(self, env, cfg: PPOConfig, total_iterations: int, seed: int = 0) -> None:
+    def __init__(self, env, cfg: PPOConfig, seed: int = 0) -> None:
         self.env, self.cfg = env, cfg
         self.n_obs = env.single_observation_space.shape[0]
         self.n_act = env.single_action_space.shape[0]
@@ -224,7 +231,7 @@ class PPO:
         key, k_init = jax.random.split(key)
         self.key = key
         self.params = init_params(k_init, self.n_obs, self.n_act, cfg)
-        self.opt = make_optimizer(cfg, total_iterations * cfg.epochs * cfg.minibatches)
+        self.opt = make_optimizer(cfg)
         self.opt_state = self.opt.init(self.params)
         self._update = make_update(cfg, self.opt)
         self.norm = RunningNorm(self.n_obs)
@@ -279,14 +286,23 @@ class PPO:
                  adv.reshape(-1).astype(np.float32), ret.reshape(-1).astype(np.float32))
         return batch, finished_ret, finished_err
 
-    def iterate(self, t0: float) -> IterationLog:
-        """One rollout and one update."""
+    def iterate(self, t0: float, progress: float = 0.0) -> IterationLog:
+        """One rollout and one update at the step size lr + (lr_final - lr) * ``progress`` (0 .. 1,
+        the fraction of the run's budget spent); ``t0`` the start of the wall clock."""
+        cfg = self.cfg
+        t_roll = time.perf_counter()
         batch, rets, errs = self.rollout()
+        t_upd = time.perf_counter()
+        lr = cfg.lr + (cfg.lr_final - cfg.lr) * min(1.0, max(0.0, progress))
+        self.opt_state = set_learning_rate(self.opt_state, lr)
         self.params, self.opt_state, stats = self._update(self.params, self.opt_state, batch, self._key())
+        stats = {k: float(v) for k, v in stats.items()}
+        t_end = time.perf_counter()
+        stats.update(lr=lr, rollout_s=t_upd - t_roll, update_s=t_end - t_upd)
         self.iteration += 1
-        return IterationLog(self.iteration, self.env_steps, time.perf_counter() - t0, len(rets),
+        return IterationLog(self.iteration, self.env_steps, t_end - t0, len(rets),
                             float(np.mean(rets)) if rets else math.nan, float(np.mean(errs)) if errs else math.nan,
-                            {k: float(v) for k, v in stats.items()})
+                            stats)
 
     def policy_file(self, meta: dict[str, Any]) -> PolicyFile:
         """The current policy as a :class:`fly_policy.PolicyFile` (NumPy arrays)."""

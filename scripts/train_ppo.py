@@ -144,7 +144,7 @@ def main(argv=None) -> int:
     eval_env = make_env(meta, num_envs=args.eval_envs)
     per_iter = cfg.num_envs * cfg.rollout_steps
     iterations = max(1, int(args.env_steps // per_iter))
-    learner = PPO(env, cfg, iterations, seed=args.seed)
+    learner = PPO(env, cfg, seed=args.seed)
     load = os.getloadavg()
     curve, evals = [], []
     t0 = time.perf_counter()
@@ -163,7 +163,8 @@ def main(argv=None) -> int:
         return res
 
     for it in range(iterations):
-        log = learner.iterate(t0 + eval_time)
+        spent = time.perf_counter() - t0 - eval_time
+        log = learner.iterate(t0 + eval_time, progress=max(it / iterations, spent / args.time_limit))
         row = {"iteration": log.iteration, "env_steps": log.env_steps, "wall_s": log.wall_s, "episodes": log.episodes,
                "episode_return": log.episode_return, "episode_error": log.episode_error, **log.stats}
         curve.append(row)
@@ -173,10 +174,11 @@ def main(argv=None) -> int:
         if not args.quiet and (it % 10 == 0 or it == iterations - 1):
             print(f"iter {log.iteration:4d}  steps {log.env_steps / 1e6:6.2f} M  {log.wall_s:6.1f} s  return "
                   f"{log.episode_return:8.2f}  error {100 * log.episode_error:6.2f} cm  kl {log.stats['approx_kl']:.4f}  "
-                  f"std {np.exp(np.asarray(learner.params['log_std'])).mean():.3f}", flush=True)
+                  f"std {np.exp(np.asarray(learner.params['log_std'])).mean():.3f}  lr {log.stats['lr']:.1e}  rollout "
+                  f"{log.stats['rollout_s']:.2f} s  update {log.stats['update_s']:.2f} s", flush=True)
         if args.eval_every and log.iteration % args.eval_every == 0:
             run_eval(log.wall_s)
-        if log.wall_s > args.time_limit:
+        if log.wall_s >= args.time_limit:
             break
     train_wall = time.perf_counter() - t0 - eval_time
     final = run_eval(train_wall)

@@ -86,9 +86,9 @@ def test_a_few_iterations_on_8_envs_and_the_policy_file_round_trips(tmp_path):
     meta = {"env_id": train_ppo.ENV_IDS["hover"], "env_options": train_ppo.env_options(args),
             "hidden": list(cfg.hidden)}
     env = fly_policy.make_env(meta, num_envs=cfg.num_envs)
-    learner = ppo.PPO(env, cfg, total_iterations=4, seed=3)
+    learner = ppo.PPO(env, cfg, seed=3)
     before = np.asarray(learner.params["pi"][0][0]).copy()
-    logs = [learner.iterate(0.0) for _ in range(4)]
+    logs = [learner.iterate(0.0, progress=k / 4) for k in range(4)]
     assert learner.env_steps == 4 * 8 * 16
     for log in logs:
         assert all(np.isfinite(v) for v in log.stats.values()), log.stats
@@ -125,7 +125,7 @@ def test_a_flight_is_a_run_folder_that_view_reads(tmp_path):
     cfg = train_ppo.config(args)
     meta = {"env_id": train_ppo.ENV_IDS["hover"], "env_options": train_ppo.env_options(args),
             "hidden": list(cfg.hidden)}
-    learner = ppo.PPO(fly_policy.make_env(meta, num_envs=4), cfg, total_iterations=1)
+    learner = ppo.PPO(fly_policy.make_env(meta, num_envs=4), cfg)
     policy = learner.policy_file(meta)
     result, err = fly_policy.fly(policy, seed=5)
     quadsim.write_results(result, tmp_path / "flight")
