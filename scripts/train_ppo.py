@@ -5,12 +5,15 @@
     PYTHONPATH=src python scripts/train_ppo.py --task track --out out/ppo-figure8
 
 Trains on ``--envs`` vehicles of ``quadsim/Hover-v0`` / ``quadsim/Track-v0`` (the Crazyflie 2.1
-preset by default) until ``--env-steps`` agent steps or ``--time-limit`` seconds, evaluating the
-deterministic policy every ``--eval-every`` iterations on ``--eval-envs`` fresh episodes (seeds
-apart from the training seeds; evaluation time is not training time). Writes into ``--out``:
-``policy.npz`` (scripts/fly_policy.py reads it), ``curve.csv`` (one row per iteration),
-``eval.csv`` (the evaluations), ``learning_curve.png``, ``summary.json`` (hyper-parameters,
-wall times, the final evaluation), and the run folder ``flight/`` of one deterministic episode
+preset by default) until ``--env-steps`` agent steps or ``--time-limit`` seconds, validating the
+deterministic policy every ``--eval-every`` iterations and at the end on ``--eval-envs``
+episodes (validation seeds; validation time is not training time). It keeps the validated policy
+with the lowest mean position error over the second half of the episodes (none crashed; ``--last``:
+the last policy) and reports that policy on ``--test-envs`` fresh episodes (test seeds, apart
+from the training and validation seeds). Writes into ``--out``: ``policy.npz``
+(scripts/fly_policy.py reads it), ``curve.csv`` (one row per iteration), ``eval.csv`` (the
+validations), ``learning_curve.png``, ``summary.json`` (hyper-parameters, wall times, load,
+the test), and the run folder ``flight/`` of one deterministic episode of the kept policy
 (``quadsim view OUT/flight``).
 """
 
@@ -20,6 +23,7 @@ import argparse
 import csv
 import dataclasses
 import json
+import math
 import os
 import sys
 import time
@@ -37,6 +41,10 @@ CRAZYFLIE21 = {
     "simulation": {"duration": 10.0, "dt": 0.001},
 }
 ENV_IDS = {"hover": "quadsim/Hover-v0", "track": "quadsim/Track-v0"}
+#: Seeds of the validation episodes (checkpoint choice) and of the test episodes (the reported
+#: numbers), plus ``--seed``: apart from each other and from the training's (``--seed`` + vehicle).
+VALIDATION_SEED = 10_000_000
+TEST_SEED = 20_000_000
 
 
 def parse(argv=None) -> argparse.Namespace:
@@ -66,7 +74,10 @@ def parse(argv=None) -> argparse.Namespace:
     ap.add_argument("--log-std", type=float, default=d.log_std_init, help="initial log standard deviation")
     ap.add_argument("--reward-scale", type=float, default=d.reward_scale)
     ap.add_argument("--eval-every", type=int, default=25, help="iterations between evaluations (0: only at the end)")
-    ap.add_argument("--eval-envs", type=int, default=128)
+    ap.add_argument("--eval-envs", type=int, default=128, help="validation episodes per evaluation")
+    ap.add_argument("--test-envs", type=int, default=256, help="fresh test episodes of the final policy")
+    ap.add_argument("--last", action="store_true",
+                    help="keep the last policy (default: the one with the lowest validation error, second half)")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="out/ppo", help="output folder (created; out/ is git-ignored)")
     ap.add_argument("--quiet", action="store_true")
@@ -92,7 +103,7 @@ def env_options(args) -> dict:
     return opts
 
 
-def plot_curve(curve: list[dict], evals: list[dict], title: str, path: Path) -> None:
+def plot_curve(curve: list[dict], evals: list[dict], title: str, path: Path, chosen: dict | None = None) -> None:
     """Training episodes' mean position error and the evaluations' against wall time (log scale)."""
     import matplotlib
 
@@ -108,9 +119,11 @@ def plot_curve(curve: list[dict], evals: list[dict], title: str, path: Path) -> 
     ax2.semilogy(t, [100 * c["episode_error"] for c in curve if c["episodes"]], lw=1, label="training episodes")
     if evals:
         ax2.semilogy([e["wall_s"] / 60 for e in evals], [100 * e["error_mean"] for e in evals], "o-", ms=3,
-                     label="evaluation, whole episode")
+                     label="validation, whole episode")
         ax2.semilogy([e["wall_s"] / 60 for e in evals], [100 * e["error_second_half"] for e in evals], "s--", ms=3,
-                     label="evaluation, second half")
+                     label="validation, second half")
+    if chosen is not None:
+        ax2.semilogy([chosen["wall_s"] / 60], [100 * chosen["error_second_half"]], "k*", ms=9, label="kept policy")
     ax2.axhline(5.0, color="k", lw=0.8, ls=":")
     ax2.set_xlabel("training wall time [min]")
     ax2.set_ylabel("mean position error [cm]")
@@ -123,6 +136,7 @@ def plot_curve(curve: list[dict], evals: list[dict], title: str, path: Path) -> 
 
 
 def main(argv=None) -> int:
+    t_start = time.perf_counter()
     args = parse(argv)
     try:
         import jax  # noqa: F401
@@ -150,15 +164,20 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     eval_time = 0.0
 
+    best: list = [math.inf, None, None]  # validation error (second half), policy, its evaluation
+
     def run_eval(log_wall: float) -> dict:
         nonlocal eval_time
         te = time.perf_counter()
-        res = evaluate(learner.policy_file(meta), eval_env, seed=10_000_000 + args.seed, steps=args.max_steps)
+        policy = learner.policy_file(meta)
+        res = evaluate(policy, eval_env, seed=VALIDATION_SEED + args.seed, steps=args.max_steps)
         eval_time += time.perf_counter() - te
         res.update(iteration=learner.iteration, env_steps=learner.env_steps, wall_s=log_wall)
         evals.append(res)
+        if res["crashed"] == 0 and res["error_second_half"] < best[0]:
+            best[:] = [res["error_second_half"], policy, res]
         if not args.quiet:
-            print(f"  eval @ {log_wall:6.1f} s: error {100 * res['error_mean']:.2f} cm (second half "
+            print(f"  validation @ {log_wall:6.1f} s: error {100 * res['error_mean']:.2f} cm (second half "
                   f"{100 * res['error_second_half']:.2f} cm), crashed {res['crashed']}/{res['episodes']}", flush=True)
         return res
 
@@ -181,9 +200,15 @@ def main(argv=None) -> int:
         if log.wall_s >= args.time_limit:
             break
     train_wall = time.perf_counter() - t0 - eval_time
-    final = run_eval(train_wall)
-    policy = learner.policy_file({**meta, "train": {"env_steps": learner.env_steps, "wall_s": train_wall,
-                                                    "final_eval": final}})
+    last = evals[-1] if evals and evals[-1]["iteration"] == learner.iteration else run_eval(train_wall)
+    chosen = last if args.last or best[1] is None else best[2]
+    te = time.perf_counter()
+    policy = learner.policy_file(meta) if args.last or best[1] is None else best[1]
+    final = evaluate(policy, make_env(meta, num_envs=args.test_envs), seed=TEST_SEED + args.seed,
+                     steps=args.max_steps)
+    test_wall = time.perf_counter() - te
+    policy.meta = {**meta, "train": {"env_steps": learner.env_steps, "wall_s": train_wall,
+                                     "chosen_iteration": chosen["iteration"], "validation": chosen, "test": final}}
     save_policy(out / "policy.npz", policy)
     for name, rows in (("curve.csv", curve), ("eval.csv", evals)):
         with (out / name).open("w", newline="") as fh:
@@ -192,16 +217,18 @@ def main(argv=None) -> int:
             w.writerows(rows)
     title = (f"PPO, {args.task}{' ' + args.shape if args.task == 'track' else ''}, {args.action}, crazyflie21, "
              f"{cfg.num_envs} envs: {learner.env_steps / 1e6:.1f} M steps in {train_wall / 60:.1f} min")
-    plot_curve(curve, evals, title, out / "learning_curve.png")
+    plot_curve(curve, evals, title, out / "learning_curve.png", chosen)
     result, err = fly(policy, seed=args.seed)
     quadsim.write_results(result, out / "flight")
     summary = {"args": vars(args), "ppo": dataclasses.asdict(cfg), "iterations": learner.iteration,
                "env_steps": learner.env_steps, "train_wall_s": train_wall, "eval_wall_s": eval_time,
-               "loadavg_start": load, "loadavg_end": os.getloadavg(), "final_eval": final,
+               "test_wall_s": test_wall, "total_wall_s": time.perf_counter() - t_start,
+               "loadavg_start": load, "loadavg_end": os.getloadavg(), "chosen": chosen, "test": final,
                "flight_error_mean": err}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
-    print(f"trained {learner.env_steps / 1e6:.2f} M steps in {train_wall:.1f} s (+{eval_time:.1f} s evaluation; "
-          f"load {load[0]:.1f} -> {os.getloadavg()[0]:.1f}); deterministic policy on {final['episodes']} fresh "
+    print(f"trained {learner.env_steps / 1e6:.2f} M steps in {train_wall:.1f} s (+{eval_time:.1f} s validation, "
+          f"{summary['total_wall_s']:.1f} s in all; load {load[0]:.1f} -> {os.getloadavg()[0]:.1f}); the policy of "
+          f"iteration {chosen['iteration']} ({chosen['wall_s']:.1f} s) on {final['episodes']} fresh test "
           f"episodes: mean position error {100 * final['error_mean']:.2f} cm (median {100 * final['error_median']:.2f}, "
           f"second half {100 * final['error_second_half']:.2f}, final {100 * final['error_final']:.2f}), crashed "
           f"{final['crashed']}; wrote {out}/ (quadsim view {out / 'flight'})")
