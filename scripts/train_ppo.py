@@ -151,11 +151,15 @@ def main(argv=None) -> int:
 
     cfg = config(args)
     out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
     meta = {"env_id": ENV_IDS[args.task], "env_options": env_options(args), "hidden": list(cfg.hidden),
             "ppo": dataclasses.asdict(cfg)}
-    env = make_env(meta, num_envs=cfg.num_envs)
+    try:
+        env = make_env(meta, num_envs=cfg.num_envs)
+    except ValueError as exc:  # a bad task option (the environment names the key)
+        print(f"error: {exc}", file=sys.stderr)
+        return 2
     eval_env = make_env(meta, num_envs=args.eval_envs)
+    out.mkdir(parents=True, exist_ok=True)
     per_iter = cfg.num_envs * cfg.rollout_steps
     iterations = max(1, int(args.env_steps // per_iter))
     learner = PPO(env, cfg, seed=args.seed)
