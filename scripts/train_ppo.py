@@ -14,7 +14,7 @@ from the training and validation seeds). Writes into ``--out``: ``policy.npz``
 (scripts/fly_policy.py reads it), ``curve.csv`` (one row per iteration), ``eval.csv`` (the
 validations), ``learning_curve.png``, ``summary.json`` (hyper-parameters, wall times, load,
 the test), and the run folder ``flight/`` of one deterministic episode of the kept policy
-(``quadsim view OUT/flight``).
+from the first test start (``quadsim view OUT/flight``).
 """
 
 from __future__ import annotations
@@ -222,7 +222,7 @@ def main(argv=None) -> int:
     title = (f"PPO, {args.task}{' ' + args.shape if args.task == 'track' else ''}, {args.action}, crazyflie21, "
              f"{cfg.num_envs} envs: {learner.env_steps / 1e6:.1f} M steps in {train_wall / 60:.1f} min")
     plot_curve(curve, evals, title, out / "learning_curve.png", chosen)
-    result, err = fly(policy, seed=args.seed)
+    result, err = fly(policy, seed=TEST_SEED + args.seed)  # the first test start
     quadsim.write_results(result, out / "flight")
     summary = {"args": vars(args), "ppo": dataclasses.asdict(cfg), "iterations": learner.iteration,
                "env_steps": learner.env_steps, "train_wall_s": train_wall, "eval_wall_s": eval_time,
