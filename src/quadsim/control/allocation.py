@@ -116,12 +116,12 @@ def allocate_prioritized(wrench: np.ndarray, P: np.ndarray, w2_min: np.ndarray, 
     if feasible:
         return 0
     sat = 1  # the request is infeasible: it will be changed
-    d = np.empty(n)
-    r = np.empty(n)
+    # d_i = P[i, 0] (collective share) and r_i (roll/pitch part) are read and recomputed where
+    # used (_roll_pitch: the same operations each time), not stored: temporary arrays cost a heap
+    # allocation per update
+    d = P[:, 0]
     dmin = 1.0
     for i in range(n):
-        d[i] = P[i, 0]
-        r[i] = P[i, 1] * wrench[1] + P[i, 2] * wrench[2]
         dmin = min(dmin, d[i])
     if dmin <= 0.0:  # a rotor without positive thrust share: no collective direction, clip
         return allocate_clip(wrench, P, w2_min, w2_max, omega_sq)
@@ -130,7 +130,7 @@ def allocate_prioritized(wrench: np.ndarray, P: np.ndarray, w2_min: np.ndarray, 
     s = 1.0
     for i in range(n):
         for j in range(n):
-            den = r[j] / d[j] - r[i] / d[i]
+            den = _roll_pitch(P, j, wrench) / d[j] - _roll_pitch(P, i, wrench) / d[i]
             if den > 0.0:
                 lim = (w2_max[j] / d[j] - w2_min[i] / d[i]) / den
                 if lim < s:
@@ -141,7 +141,7 @@ def allocate_prioritized(wrench: np.ndarray, P: np.ndarray, w2_min: np.ndarray, 
     k_lo = -1e300
     k_hi = 1e300
     for i in range(n):
-        x = wrench[0] * d[i] + s * r[i]
+        x = wrench[0] * d[i] + s * _roll_pitch(P, i, wrench)
         omega_sq[i] = x
         k_lo = max(k_lo, (w2_min[i] - x) / d[i])
         k_hi = min(k_hi, (w2_max[i] - x) / d[i])
@@ -173,6 +173,12 @@ def allocate_prioritized(wrench: np.ndarray, P: np.ndarray, w2_min: np.ndarray, 
         x = omega_sq[i] + f * P[i, 3] * wrench[3]
         omega_sq[i] = min(max(x, w2_min[i]), w2_max[i])  # 4. round-off
     return sat
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def _roll_pitch(P: np.ndarray, i: int, wrench: np.ndarray) -> float:
+    """Rotor ``i``'s share of the roll and pitch torques of ``wrench`` [(rad/s)^2]."""
+    return P[i, 1] * wrench[1] + P[i, 2] * wrench[2]
 
 
 @njit(cache=True, error_model="numpy")
