@@ -10,7 +10,7 @@ from quadsim.run import simulate_closed_batch
 
 
 
-@pytest.mark.parametrize("base", ["tilt60-pid", "figure8-geometric", "step-lqr"])
+@pytest.mark.parametrize("base", ["tilt60-pid", "figure8-geometric", "step-lqr", "octocopter-geometric"])
 def test_closed_batch_equals_single_runs(base):
     rng = np.random.default_rng(4)
     scenarios = []
