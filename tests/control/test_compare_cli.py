@@ -15,6 +15,10 @@ def test_compare_writes_one_figure_and_a_metrics_table(tmp_path):
     table = (out / "comparison.md").read_text().splitlines()
     assert [row.split("|")[1].strip() for row in table[2:]] == ["pid", "lqr", "geometric"]
     assert (out / "comparison.png").read_bytes()[:4] == b"\x89PNG"
+    # and it said what it was doing, stage by stage, on stderr
+    stages = [line.removeprefix("quadsim compare: ") for line in proc.stderr.splitlines()
+              if line.startswith("quadsim compare: ") and "compiling" not in line]
+    assert stages == ["flying pid (1/3)", "flying lqr (2/3)", "flying geometric (3/3)", "drawing the figure"]
 
 
 def test_compare_refuses_an_open_loop_scenario(tmp_path):

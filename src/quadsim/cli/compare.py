@@ -2,9 +2,11 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 from quadsim.cli import EXIT_OK, fail
+from quadsim.cli.fly import COMPILING
 
 CONTROLLERS = ("pid", "lqr", "geometric")
 
@@ -40,8 +42,19 @@ def compare_command(args) -> int:
 
     out = Path(args.out) if args.out else default_folder(scenario.name, Path(args.scenario).stem,
                                                          prefix="compare-")
+    def say(line: str) -> None:
+        print(f"quadsim compare: {line}", file=sys.stderr, flush=True)
+
+    notice = [False]
+
+    def compiling(active: bool) -> None:  # once per command, as the fly bar's notice
+        if active and not notice[0]:
+            notice[0] = True
+            say(COMPILING)
+
     try:
-        done = compare_controllers(args.scenario, out, kinds=kinds, overrides=args.overrides)
+        done = compare_controllers(args.scenario, out, kinds=kinds, overrides=args.overrides, progress=say,
+                                   compiling=compiling)
     except (ScenarioError, OutputError) as exc:
         return fail(exc)
     except OSError as exc:

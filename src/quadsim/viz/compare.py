@@ -7,6 +7,7 @@ of the tracking metrics (``quadsim compare``).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -28,7 +29,8 @@ METRICS = (("rms_position_error", "m"), ("max_position_error", "m"), ("final_pos
 
 def compare_controllers(source: str | Path | dict[str, Any], out_dir: str | Path,
                         kinds: tuple[str, ...] = ("pid", "lqr", "geometric"),
-                        overrides: list[str] | tuple[str, ...] = ()) -> dict[str, Any]:
+                        overrides: list[str] | tuple[str, ...] = (), progress: Callable[[str], None] | None = None,
+                        compiling: Callable[[bool], None] | None = None) -> dict[str, Any]:
     """Fly one closed-loop scenario with each controller in ``kinds``; write one figure and a table.
 
     Parameters
@@ -43,6 +45,10 @@ def compare_controllers(source: str | Path | dict[str, Any], out_dir: str | Path
         Controller types (``pid``, ``lqr``, ``geometric``), in the order of the table.
     overrides : list of str
         ``key.path=value`` overrides applied to every run.
+    progress : callable, optional
+        Called with a line before each stage (``flying pid (1/3)``, ..., ``drawing the figure``).
+    compiling : callable, optional
+        Passed to :func:`quadsim.simulate`: ``True`` / ``False`` around a first-run compilation.
 
     Returns
     -------
@@ -60,13 +66,19 @@ def compare_controllers(source: str | Path | dict[str, Any], out_dir: str | Path
     """
     out = Path(out_dir)
     with staged_output(out, owns=COMPARE_FOLDER) as stage:
-        results = {k: simulate(load_scenario(source, list(overrides) + [f'controller.type="{k}"'])) for k in kinds}
+        say = progress if progress is not None else (lambda line: None)
+        results = {}
+        for i, k in enumerate(kinds):
+            say(f"flying {k} ({i + 1}/{len(kinds)})")
+            results[k] = simulate(load_scenario(source, list(overrides) + [f'controller.type="{k}"']),
+                                  compiling=compiling)
         header = ["controller", "status"] + [f"{k} [{u}]" for k, u in METRICS]
         rows = [[k, r.status.label] + [f"{r.metrics[m]:.6g}" for m, _ in METRICS] for k, r in results.items()]
         md = "| " + " | ".join(header) + " |\n|" + "---|" * len(header) + "\n"
         md += "".join("| " + " | ".join(row) + " |\n" for row in rows)
         (stage / "comparison.md").write_text(md)
         (stage / "comparison.csv").write_text(",".join(header) + "\n" + "".join(",".join(r) + "\n" for r in rows))
+        say("drawing the figure")
         _comparison_figure(results, stage / "comparison.png")
     return {"results": results, "figure": out / "comparison.png", "markdown": out / "comparison.md",
             "csv": out / "comparison.csv"}
