@@ -132,7 +132,7 @@ def fixed_step_loop(step):
     each cached kernel that calls it (see :func:`~quadsim.integrate.rk.rk_stepper`).
     """
 
-    @njit(error_model="numpy")
+    @njit(inline="always", error_model="numpy")  # into the cached kernel: no second compile of the loop
     def advance(ctx, stages: int, t_grid: np.ndarray, X: np.ndarray, i_start: int, i_stop: int) -> tuple[int, int]:
         for i in range(i_start, i_stop):
             t = t_grid[i]

@@ -29,6 +29,7 @@ from quadsim.model.inputs import rotor_speeds_at
 from quadsim.model.state import P_W, state_size
 from quadsim.sim.closedloop import run_setup_commands
 from quadsim.sim.columns import trajectory_table
+from quadsim.sim.compile_ahead import compile_ahead
 from quadsim.sim.events import run_events
 from quadsim.sim.metrics import REF_COLUMNS, evaluate
 from quadsim.sim.openloop import simulate_open_loop
@@ -74,6 +75,11 @@ def fly(setup: Setup, progress: Callable[[float], None] | None = None, controlle
         A Python controller flown instead of the setup's built-in one (closed loop only; see
         :func:`quadsim.assemble.with_user_controller` for the setup it needs).
     """
+    with compile_ahead(setup if controller is None else None):  # first runs: a second process compiles part of the kernels meanwhile
+        return _fly(setup, progress, controller)
+
+
+def _fly(setup: Setup, progress: Callable[[float], None] | None, controller) -> SimResult:
     start = time.perf_counter()
     if setup.control is None:
         status, X, reason = simulate_open_loop(setup.plant, setup.x0, setup.model, setup.command, setup.t_grid,
