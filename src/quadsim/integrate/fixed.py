@@ -124,15 +124,17 @@ def effects_step(ctx, stages: int, t: float, h: float, x: np.ndarray, x_out: np.
     return finish_step(plant.plant.model, x_out)
 
 
-def fixed_step_loop(step):
+def fixed_step_loop(step, inline: str = "never"):
     """The compiled loop that advances ``X[i_start]`` along ``t_grid`` to row ``i_stop`` with ``step``.
 
     ``step(ctx, stages, t, h, x, x_out) -> status`` is a compiled function; the loop
     ``advance(ctx, stages, t_grid, X, i_start, i_stop) -> (status, last valid row)`` compiles into
-    each cached kernel that calls it (see :func:`~quadsim.integrate.rk.rk_stepper`).
+    each cached kernel that calls it (see :func:`~quadsim.integrate.rk.rk_stepper`). ``inline``
+    ``"always"`` inlines it there (typed and optimised once, with the kernel: a first run compiles
+    less), ``"never"`` keeps it a function of its own.
     """
 
-    @njit(inline="always", error_model="numpy")  # into the cached kernel: no second compile of the loop
+    @njit(inline=inline, error_model="numpy")
     def advance(ctx, stages: int, t_grid: np.ndarray, X: np.ndarray, i_start: int, i_stop: int) -> tuple[int, int]:
         for i in range(i_start, i_stop):
             t = t_grid[i]
@@ -144,7 +146,9 @@ def fixed_step_loop(step):
     return advance
 
 
-advance_sampled = fixed_step_loop(sampled_step)
+#: The sampled loop is inlined into its kernel (0.6 s less to compile, the same speed); the loop of
+#: the plant with effects is not (inlined, it ran 14 % slower).
+advance_sampled = fixed_step_loop(sampled_step, "always")
 advance_effects = fixed_step_loop(effects_step)
 
 
