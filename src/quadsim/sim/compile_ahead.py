@@ -92,13 +92,14 @@ def post_processing_jobs(model: AttitudeModel) -> list:
 
 def closed_loop_jobs(setup: Setup) -> list:
     """Callees of :func:`quadsim.sim.closedloop.fly_closed_kernel` (the papers' plant), the last
-    called first: plant step, allocation, controller, reference (the kernel's own argument types)."""
+    called first: plant step, allocation, controller, motion capture, measured state, reference
+    (the kernel's own argument types)."""
     from numba import typeof, types
 
     from quadsim.control.allocation import allocate_scheme, allocation_inputs
     from quadsim.control.base import _STEP, controller_inputs
     from quadsim.model.plant import plant_inputs
-    from quadsim.sim.closedloop import held_step
+    from quadsim.sim.closedloop import apply_mocap, held_step, measured_state
     from quadsim.traj.flat import kind_evaluator
 
     c = setup.control
@@ -113,6 +114,8 @@ def closed_loop_jobs(setup: Setup) -> list:
         (held_step, (ctx, i8, f8, f8, x, w2, x)),
         (allocate_scheme, (alloc, wrench, w2)),
         (_STEP[type(ctrl)], (f8, x13, r, typeof(ctrl.gains), typeof(ctrl.state), wrench)),
+        (apply_mocap, (x13, r, r)),
+        (measured_state, (i8, x, x13)),
         (kind_evaluator(ref.kind), (typeof(ref.params), f8, r)),
     ]
 
