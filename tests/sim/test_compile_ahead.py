@@ -25,8 +25,11 @@ def _children() -> set[int]:
     """Process ids of this process's children (Linux)."""
     pids: set[int] = set()
     for task in os.listdir("/proc/self/task"):
-        with open(f"/proc/self/task/{task}/children") as f:
-            pids.update(int(p) for p in f.read().split())
+        try:
+            with open(f"/proc/self/task/{task}/children") as f:
+                pids.update(int(p) for p in f.read().split())
+        except FileNotFoundError:
+            pytest.skip("the kernel has no /proc/PID/task/TID/children")
     return pids
 
 
@@ -70,6 +73,28 @@ def test_a_first_run_gives_the_same_files_with_and_without_the_helper(tmp_path):
         assert proc.returncode == 0 and proc.stderr == "", proc.stderr
         outs.append((out / "trajectory.csv").read_bytes())
     assert outs[0] == outs[1]
+
+
+#: Plans made on an empty cache, then the runs compiled here (no helper): every job's argument types
+#: must be the ones the run compiled, or the helper's work is lost (and the open loop waits for nothing).
+PLAN_TYPES = """
+import quadsim
+from quadsim.assemble import assemble
+from quadsim.sim import compile_ahead as ca
+for name in ("medke-6", "figure8-geometric"):
+    plan = ca.plan(assemble(quadsim.load_scenario(name)))
+    assert plan.helper, name
+    quadsim.simulate(name)
+    for dispatcher, argtypes in plan.helper + list(plan.here):
+        assert tuple(argtypes) in dispatcher.overloads, (name, dispatcher, argtypes, dispatcher.signatures)
+    assert ca.plan(assemble(quadsim.load_scenario(name))).helper == []  # warm now
+"""
+
+
+def test_every_job_has_the_argument_types_the_run_compiles(tmp_path):
+    env = {**os.environ, "PYTHONPATH": SRC, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), ca.ENV_SWITCH: "0"}
+    proc = subprocess.run([sys.executable, "-c", PLAN_TYPES], env=env, capture_output=True, text=True, timeout=900)
+    assert proc.returncode == 0, proc.stderr
 
 
 def test_the_helper_is_killed_and_reaped_when_the_run_returns(monkeypatch):

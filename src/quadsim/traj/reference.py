@@ -42,15 +42,16 @@ class Reference:
     def at(self, t: float) -> np.ndarray:
         """The :data:`~quadsim.traj.flat.NREF`-vector at time ``t`` [s] (layout ``REF_*``)."""
         out = np.empty(NREF)
-        reference_eval(int(self.kind), self.params, float(t), out)
+        kind_evaluator(self.kind)(self.params, float(t), out)  # compiles this kind only (the kernel's evaluator)
         return out
 
     def sample(self, t: np.ndarray) -> np.ndarray:
         """Rows of :meth:`at` for the times ``t`` [s], shape (len(t), NREF)."""
         t = np.asarray(t, dtype=np.float64).reshape(-1)
         out = np.empty((len(t), NREF))
+        evaluate = kind_evaluator(self.kind)
         for i, ti in enumerate(t):
-            reference_eval(int(self.kind), self.params, float(ti), out[i])
+            evaluate(self.params, float(ti), out[i])
         return out
 
     def start(self) -> tuple[np.ndarray, float]:
