@@ -13,9 +13,9 @@ The helper is harmless by construction: it is a fork of this process that only c
 simulation, no file but the cache's own, which Numba writes to a temporary name and renames), writes
 nothing to the terminal, dies with its parent (Linux ``PR_SET_PDEATHSIG``) and is killed when the
 run is over, finished or not. Whatever it did not finish, this process compiles itself, as without
-it. It starts only where it can help: Linux, two or more usable cores, the JIT on, the run's kernel
-neither compiled in this process nor in the cache (a warm run forks nothing), and not switched off
-by ``QUADSIM_COMPILE_AHEAD=0``.
+it. It starts only where it can help: Linux, two or more usable cores, the JIT on, not in a worker of
+a process pool, the run's kernel neither compiled in this process nor in the cache (a warm run
+forks nothing), and not switched off by ``QUADSIM_COMPILE_AHEAD=0``.
 
 Jobs are ``(dispatcher, argument types)`` pairs with the exact types the kernel's typing asks for
 (the types of the same objects the kernel is given, :func:`numba.typeof`); a job whose types do not
@@ -47,8 +47,13 @@ STALL_S = 2.0
 
 
 def _usable() -> bool:
-    """Fork exists, two cores are usable, the JIT is on and not switched off."""
+    """Fork exists, two cores are usable, the JIT is on and not switched off, and this is not a
+    worker of a process pool (a sweep's workers use the cores already)."""
     if os.environ.get(ENV_SWITCH, "1") == "0" or not sys.platform.startswith("linux"):
+        return False
+    import multiprocessing
+
+    if multiprocessing.parent_process() is not None:
         return False
     from numba import config
 
