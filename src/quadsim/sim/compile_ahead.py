@@ -7,7 +7,13 @@ saved to the cache when done and looked up there before it is compiled. So a sec
 compiles the same functions *in the opposite order* (the post-processing first, then the kernel's
 callees from the last call to the first) fills the cache with what this process will need later,
 while this process compiles from the other end; where they meet, one function may be compiled by
-both. On two cores a first ``quadsim fly`` takes about the time of the longer half.
+both (:func:`closed_loop_jobs`). The open loop's kernel is one chain of calls, so there the helper
+compiles the kernel while this process compiles the post-processing and then waits for it
+(:func:`open_loop_plan`). On two free cores a first ``quadsim fly`` takes about the time of the
+longer half: measured on a loaded machine (load average 5-8 on 2 cores, so wall times were not
+telling), this process's own CPU time of a first run went from 6.2-6.4 s to 2.2-2.5 s
+(``medke-6``) and from 13.5-15.1 s to 8.1-9.1 s (``figure8-geometric``), the CPU time of both
+together staying the same or less.
 
 The helper is harmless by construction: it is a fork of this process that only compiles (no
 simulation, no file but the cache's own, which Numba writes to a temporary name and renames), writes
@@ -37,6 +43,7 @@ from typing import NamedTuple
 
 import numpy as np
 
+from quadsim.model.frames import Frame
 from quadsim.model.state import AttitudeModel
 from quadsim.sim.setup import Setup
 
@@ -115,7 +122,7 @@ def closed_loop_jobs(setup: Setup) -> list:
     alloc = typeof(allocation_inputs(c.alloc_scheme, c.P_alloc, c.omega_min, c.omega_max))
     ctrl = controller_inputs(c.controller)
     ref = c.reference
-    return [
+    jobs = [
         (held_step, (ctx, i8, f8, f8, x, w2, x)),
         (allocate_scheme, (alloc, wrench, w2)),
         (_STEP[type(ctrl)], (f8, x13, r, typeof(ctrl.gains), typeof(ctrl.state), wrench)),
@@ -123,6 +130,9 @@ def closed_loop_jobs(setup: Setup) -> list:
         (measured_state, (i8, x, x13)),
         (kind_evaluator(ref.kind), (typeof(ref.params), f8, r)),
     ]
+    if setup.frame is not Frame.NED:  # the result's frame map compiles quat_multiply for arrays, the
+        del jobs[3]  # motion capture for a tuple: not both at once (see the module docstring)
+    return jobs
 
 
 class Plan(NamedTuple):
