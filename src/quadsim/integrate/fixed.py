@@ -146,7 +146,7 @@ def fixed_step_loop(step, inline: str = "never"):
     return advance
 
 
-#: The sampled loop is inlined into its kernel (0.6 s less to compile, the same speed); the loop of
+#: The sampled loop is inlined into its kernel (about 0.5 s less to compile, the same speed); the loop of
 #: the plant with effects is not (inlined, it ran 14 % slower).
 advance_sampled = fixed_step_loop(sampled_step, "always")
 advance_effects = fixed_step_loop(effects_step)

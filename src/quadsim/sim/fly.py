@@ -75,7 +75,7 @@ def fly(setup: Setup, progress: Callable[[float], None] | None = None, controlle
         A Python controller flown instead of the setup's built-in one (closed loop only; see
         :func:`quadsim.assemble.with_user_controller` for the setup it needs).
     """
-    with compile_ahead(setup if controller is None else None):  # first runs: a second process compiles part of the kernels meanwhile
+    with compile_ahead(setup if controller is None else None):  # first runs: a helper compiles beside
         return _fly(setup, progress, controller)
 
 
