@@ -10,10 +10,11 @@ while this process compiles from the other end; where they meet, one function ma
 both (:func:`closed_loop_jobs`). The open loop's kernel is one chain of calls, so there the helper
 compiles the kernel while this process compiles the post-processing and then waits for it
 (:func:`open_loop_plan`). On two free cores a first ``quadsim fly`` takes about the time of the
-longer half: measured on a loaded machine (load average 5-8 on 2 cores, so wall times were not
-telling), this process's own CPU time of a first run went from 6.2-6.4 s to 2.2-2.5 s
-(``medke-6``) and from 13.5-15.1 s to 8.1-9.1 s (``figure8-geometric``), the CPU time of both
-together staying the same or less.
+longer half. Measured on the shared 2-core development machine (other work kept about one core
+busy, load average 2-8), this process's own CPU time of a first run (figures included) went from
+5.5-6.4 s to 1.9-2.5 s (``medke-6``) and from 12.2-15.1 s to 7.6-9.1 s (``figure8-geometric``),
+the CPU time of all processes together staying the same; the wall time there fell only by
+0.5-2 s, as the second core was mostly taken.
 
 The helper is harmless by construction: it is a fork of this process that only compiles (no
 simulation, no file but the cache's own, which Numba writes to a temporary name and renames), writes
