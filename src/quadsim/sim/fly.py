@@ -29,6 +29,7 @@ from quadsim.model.inputs import rotor_speeds_at
 from quadsim.model.state import P_W, state_size
 from quadsim.sim.closedloop import run_setup_commands
 from quadsim.sim.columns import trajectory_table
+from quadsim.sim.compile_ahead import compile_ahead
 from quadsim.sim.compiling import compile_notices
 from quadsim.sim.events import run_events
 from quadsim.sim.metrics import REF_COLUMNS, evaluate
@@ -82,7 +83,8 @@ def fly(setup: Setup, progress: Callable[[float], None] | None = None, controlle
         cache) and ``False`` when it is done (:func:`quadsim.sim.compiling.compile_notices`); not
         called when every kernel comes from the cache.
     """
-    with compile_notices(compiling):
+    # first runs: the notices, and a helper process compiling beside this one (sim.compile_ahead)
+    with compile_notices(compiling), compile_ahead(setup if controller is None else None):
         return _fly(setup, progress, controller)
 
 
