@@ -104,7 +104,7 @@ def post_processing_jobs(model: AttitudeModel) -> list:
 
 
 def closed_loop_jobs(setup: Setup) -> list:
-    """Callees of :func:`quadsim.sim.closedloop.fly_closed_kernel` (the papers' plant), the last
+    """Callees of :func:`quadsim.sim.closedloop.fly_closed_rows` (the papers' plant), the last
     called first: plant step, allocation, controller, motion capture, measured state, reference
     (the kernel's own argument types)."""
     from numba import typeof, types
@@ -171,11 +171,11 @@ def plan(setup: Setup) -> Plan:
     """The jobs for ``setup``; none where the run's kernel is warm or has no plan here."""
     none = Plan([])
     if setup.control is not None:
-        from quadsim.sim.closedloop import fly_closed_effects_kernel, fly_closed_kernel
+        from quadsim.sim.closedloop import fly_closed_effects_rows, fly_closed_rows
 
         if setup.effects.on:
-            return none if _warm(fly_closed_effects_kernel) else Plan(post_processing_jobs(setup.model))
-        if _warm(fly_closed_kernel):
+            return none if _warm(fly_closed_effects_rows) else Plan(post_processing_jobs(setup.model))
+        if _warm(fly_closed_rows):
             return none
         return Plan(post_processing_jobs(setup.model) + closed_loop_jobs(setup))
     from quadsim.integrate.fixed import integrate_effects, integrate_sampled, integrate_wrench
