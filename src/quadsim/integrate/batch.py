@@ -85,6 +85,45 @@ def block_step(stages: int, model: int, h: float, x: np.ndarray, W: np.ndarray, 
                 x[k, j] /= n
 
 
+@njit(**_FLAGS)
+def guarded_step(stages: int, model: int, h: float, x: np.ndarray, W: np.ndarray, P: np.ndarray, i0: int,
+                 scratch, alive: np.ndarray, X: np.ndarray, status: np.ndarray, stop_step: np.ndarray,
+                 step: int) -> int:
+    """:func:`block_step` of the block ``x`` (vehicles ``i0 ..``), then the status check of every vehicle
+    still ``alive`` (as :func:`quadsim.integrate.fixed.state_check`).
+
+    A vehicle whose state became non-finite (DIVERGED) or reached the Euler singularity (SINGULAR)
+    stops: ``alive`` False, its code in ``status``, ``step`` in ``stop_step`` and its last good state
+    (the state before this step) in ``X[:, i0 + j]``, as a single run's last row. ``scratch`` is
+    ``(K, xs, good)``. Returns how many vehicles stopped.
+    """
+    K, xs, good = scratch
+    nx, nb = x.shape
+    for c in range(nx):
+        for j in range(nb):
+            good[c, j] = x[c, j]
+    block_step(stages, model, h, x, W, P, i0, K, xs)
+    stopped = 0
+    for j in range(nb):
+        if alive[j]:
+            s = 0.0
+            for c in range(nx):
+                s += x[c, j]
+            code = _COMPLETED
+            if not math.isfinite(s):
+                code = _DIVERGED
+            elif model != QUAT_CODE and math.cos(x[I_PITCH, j]) < EULER_COS_PITCH_MIN:
+                code = _SINGULAR
+            if code != _COMPLETED:
+                alive[j] = False
+                stopped += 1
+                status[i0 + j] = code
+                stop_step[i0 + j] = step
+                for c in range(nx):
+                    X[c, i0 + j] = good[c, j]
+    return stopped
+
+
 @njit(parallel=True, **_FLAGS)
 def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np.ndarray, t_grid: np.ndarray,
                     log_every: int, LOG: np.ndarray, status: np.ndarray, stop_step: np.ndarray) -> None:
@@ -139,27 +178,8 @@ def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np
         for step in range(n_steps):
             if n_alive == 0:
                 break
-            for c in range(nx):
-                for j in range(nb):
-                    last[c, j] = x[c, j]
-            block_step(stages, model, t_grid[step + 1] - t_grid[step], x, W, P, i0, K, xs)
-            for j in range(nb):  # status check, as fixed.state_check
-                if alive[j]:
-                    s = 0.0
-                    for c in range(nx):
-                        s += x[c, j]
-                    code = _COMPLETED
-                    if not math.isfinite(s):
-                        code = _DIVERGED
-                    elif model != QUAT_CODE and math.cos(x[I_PITCH, j]) < EULER_COS_PITCH_MIN:
-                        code = _SINGULAR
-                    if code != _COMPLETED:
-                        alive[j] = False
-                        n_alive -= 1
-                        status[i0 + j] = code
-                        stop_step[i0 + j] = step
-                        for c in range(nx):
-                            X[c, i0 + j] = last[c, j]
+            n_alive -= guarded_step(stages, model, t_grid[step + 1] - t_grid[step], x, W, P, i0, (K, xs, last),
+                                    alive, X, status, stop_step, step)
             if log_every > 0 and (step + 1) % log_every == 0:
                 r = (step + 1) // log_every
                 for c in range(nx):

@@ -3,7 +3,7 @@ r"""The closed-loop batch vectorised across vehicles: structure of arrays, figur
 :func:`fly_closed_soa` flies N vehicles of the papers' plant closed loop in blocks of
 :data:`~quadsim.integrate.batch.BLOCK` vehicles (``numba.prange`` over the blocks). Within a block
 the state is a (component, vehicle) array and every physics step is the open-loop batch's block
-step (:func:`quadsim.integrate.batch.block_step`: the one Runge-Kutta step over the scalar
+step (:func:`quadsim.integrate.batch.guarded_step`: the one Runge-Kutta step over the scalar
 dynamics core, vectorised across the vehicles, each under its own held body wrench). Every
 ``n_sub`` steps each vehicle's controller runs (the same compiled controller, reference and
 allocation as a single run: :func:`quadsim.control.base.builtin_step`,
@@ -29,9 +29,9 @@ from numba import njit, prange
 from quadsim.control.allocation import AllocationInputs, allocate_scheme
 from quadsim.control.base import builtin_step, controller_view
 from quadsim.control.layout import CS_SAT
-from quadsim.integrate.batch import BLOCK, block_step
+from quadsim.integrate.batch import BLOCK, guarded_step
 from quadsim.integrate.status import RunStatus
-from quadsim.model.dynamics import EULER_COS_PITCH_MIN, body_wrench
+from quadsim.model.dynamics import body_wrench
 from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, NX_QUAT, QUAT_CODE
 from quadsim.sim.closedloop import measured_state
 from quadsim.sim.fly import ENVELOPE_ERROR_MIN, ENVELOPE_EXTENT_FACTOR
@@ -39,8 +39,6 @@ from quadsim.traj.flat import NREF, REF_POS
 from quadsim.traj.reference import reference_at, reference_row
 
 _COMPLETED = int(RunStatus.COMPLETED)
-_DIVERGED = int(RunStatus.DIVERGED)
-_SINGULAR = int(RunStatus.SINGULAR)
 
 #: Columns of the figures ``FIG`` (N, 4): the batch metrics, then the envelope bound [m]
 SOA_FIGURES = ("rms_position_error", "max_position_error", "max_tilt_deg", "envelope_bound")
@@ -126,25 +124,9 @@ def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, 
                     W[k, v] = wrench[k]
         if i == n_steps or n_alive == 0:
             break
-        for c in range(nx):
-            for j in range(nb):
-                good[c, j] = x[c, j]
-        block_step(stages, model, t_grid[i + 1] - t, x, W, P, i0, K, xs)
-        for j in range(nb):  # status check, as integrate.fixed.state_check
-            if alive[j]:
-                code = _COMPLETED
-                for c in range(nx):
-                    if not math.isfinite(x[c, j]):
-                        code = _DIVERGED
-                if code == _COMPLETED and model != QUAT_CODE and math.cos(x[I_PITCH, j]) < EULER_COS_PITCH_MIN:
-                    code = _SINGULAR
-                if code != _COMPLETED:
-                    alive[j] = False
-                    n_alive -= 1
-                    status[i0 + j] = code
-                    last[i0 + j] = i
-                    for c in range(nx):  # its last good state is its final state (X[:, v] is not read again)
-                        X[c, i0 + j] = good[c, j]
+        # a vehicle that stops keeps its last good state in X[:, v] (not read again) and row i as its last
+        n_alive -= guarded_step(stages, model, t_grid[i + 1] - t, x, W, P, i0, (K, xs, good), alive, X, status,
+                                last, i)
     for j in range(nb):
         v = i0 + j
         if alive[j]:
