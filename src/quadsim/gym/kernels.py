@@ -174,7 +174,7 @@ START_DRAWS, START_DRAWS_THROWN = 11, 12
 @njit(cache=True, error_model="numpy")
 def start_states(U: np.ndarray, rows: np.ndarray, thrown: bool, half_width: np.ndarray, P_T0: np.ndarray,
                  V_T0: np.ndarray, X: np.ndarray, steps: np.ndarray, prev: np.ndarray) -> None:
-    """Episode starts of the vehicles ``rows`` from uniform draws ``U`` (k, :data:`START_DRAWS`
+    r"""Episode starts of the vehicles ``rows`` from uniform draws ``U`` (k, :data:`START_DRAWS`
     or :data:`START_DRAWS_THROWN`) in [0, 1), row j for vehicle ``rows[j]``: its quaternion-form
     state row of ``X`` (N, nx) (other columns untouched), its step count and previous action
     (N, na) set to zero.
