@@ -22,7 +22,6 @@ position error above ``ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR`` x the refer
 
 from __future__ import annotations
 
-import math
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -37,12 +36,11 @@ from quadsim.integrate.status import RunStatus
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.model.effects import EffectsArrays, stack_effects
 from quadsim.model.plant import Rotors, effects_plant_row, plant_arrays, plant_row, rotor_inputs, stack_rotors
-from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, QUAT_CODE, n_body
+from quadsim.model.state import I_P, n_body
 from quadsim.sim.closedloop import (ClosedLoopLog, LoopCarry, MocapFeed, Timing, fly_closed_effects_rows,
                                     fly_closed_kernel)
-from quadsim.sim.closed_soa import fly_closed_soa
+from quadsim.sim.closed_soa import cos_tilt, figures_end, figures_row, figures_start, fly_closed_soa
 from quadsim.sim.columns import trajectory_table
-from quadsim.sim.fly import ENVELOPE_ERROR_MIN, ENVELOPE_EXTENT_FACTOR
 from quadsim.sim.result import column_names
 from quadsim.sim.setup import Setup
 from quadsim.traj.reference import reference_arrays, reference_row
@@ -109,30 +107,11 @@ def keep_vehicle(model: int, log, code: int, l: int, i: int, out) -> None:
         XF[i, k] = X[l, k]
     for k in range(OMEGA.shape[1]):
         OMF[i, k] = OMEGA[l, k]
-    sq = 0.0
-    emax = 0.0
-    tilt = 0.0
-    extent = 0.0  # max_t |p_ref(t) - p(0)| [m], for the envelope bound
+    F = figures_start(1)  # the figures of the vectorised batch, from the log's rows
+    XT = X.T  # (nx, rows): the layout of cos_tilt
     for r in range(l + 1):
-        e2 = 0.0
-        x2 = 0.0
-        for k in range(3):
-            d = X[r, I_P + k] - REF[r, k]
-            e2 += d * d
-            d = REF[r, k] - X[0, I_P + k]
-            x2 += d * d
-        extent = max(extent, math.sqrt(x2))
-        sq += e2
-        emax = max(emax, math.sqrt(e2))
-        if model == QUAT_CODE:  # tilt from the quaternion: R33 = q0^2 - q1^2 - q2^2 + q3^2
-            r33 = X[r, I_Q] ** 2 - X[r, I_Q + 1] ** 2 - X[r, I_Q + 2] ** 2 + X[r, I_Q + 3] ** 2
-        else:
-            r33 = math.cos(X[r, I_EULER]) * math.cos(X[r, I_PITCH])
-        tilt = max(tilt, math.degrees(math.acos(min(1.0, max(-1.0, r33)))))
-    FIG[i, 0] = math.sqrt(sq / (l + 1))
-    FIG[i, 1] = emax
-    FIG[i, 2] = tilt
-    FIG[i, 3] = ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR * extent  # quadsim.sim.fly.envelope_reason
+        figures_row(F, 0, X[r, I_P:I_P + 3], REF[r, 0:3], X[0, I_P:I_P + 3], cos_tilt(model, XT, r))
+    figures_end(F, 0, l + 1, FIG, i)
 
 
 @njit(cache=True, parallel=True)

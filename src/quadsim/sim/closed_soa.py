@@ -45,11 +45,52 @@ SOA_FIGURES = ("rms_position_error", "max_position_error", "max_tilt_deg", "enve
 
 
 @njit(cache=True, error_model="numpy")
-def _cos_tilt(model: int, x: np.ndarray, j: int) -> float:
-    """Cosine of the tilt of vehicle ``j`` of the block ``x`` (its body z axis from the vertical: R33)."""
+def cos_tilt(model: int, x: np.ndarray, j: int) -> float:
+    """Cosine of the tilt of column ``j`` of the states ``x`` (nx, k) (its body z axis from the vertical: R33)."""
     if model == QUAT_CODE:  # R33 = q0^2 - q1^2 - q2^2 + q3^2
         return x[I_Q, j] ** 2 - x[I_Q + 1, j] ** 2 - x[I_Q + 2, j] ** 2 + x[I_Q + 3, j] ** 2
     return math.cos(x[I_EULER, j]) * math.cos(x[I_PITCH, j])
+
+
+# The tracking figures of a batch vehicle, accumulated row by row in column j of F (4, k): the sum of
+# the squared position errors, the largest squared error, the smallest R33 and the largest squared
+# distance of the reference from the start. They become metres and degrees once, at the end: sqrt
+# and acos are monotonic, so that is the maximum of the per-row values to the bit.
+
+@njit(cache=True)
+def figures_start(k: int) -> np.ndarray:
+    """Empty accumulators of :func:`figures_row` for ``k`` vehicles."""
+    F = np.zeros((4, k))
+    F[2, :] = np.inf
+    return F
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def figures_row(F: np.ndarray, j: int, p: np.ndarray, p_ref: np.ndarray, p0: np.ndarray, r33: float) -> None:
+    """Add one row to vehicle ``j``'s figures: position ``p``, reference position ``p_ref`` and start
+    position ``p0`` [m] (3,), tilt cosine ``r33`` (:func:`cos_tilt`)."""
+    e2 = 0.0
+    x2 = 0.0
+    for k in range(3):
+        d = p[k] - p_ref[k]
+        e2 += d * d
+        d = p_ref[k] - p0[k]
+        x2 += d * d
+    F[0, j] += e2
+    F[1, j] = max(F[1, j], e2)
+    F[2, j] = min(F[2, j], r33)
+    F[3, j] = max(F[3, j], x2)
+
+
+@njit(cache=True, error_model="numpy")
+def figures_end(F: np.ndarray, j: int, rows: int, FIG: np.ndarray, v: int) -> None:
+    """Row ``v`` of ``FIG`` (:data:`SOA_FIGURES`) from vehicle ``j``'s accumulators over ``rows`` rows:
+    RMS and largest position error [m], largest tilt [deg], and the single run's envelope bound [m]
+    (:func:`quadsim.sim.fly.envelope_reason`)."""
+    FIG[v, 0] = math.sqrt(F[0, j] / rows)
+    FIG[v, 1] = math.sqrt(F[1, j])
+    FIG[v, 2] = math.degrees(math.acos(min(1.0, max(-1.0, F[2, j]))))
+    FIG[v, 3] = ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR * math.sqrt(F[3, j])
 
 
 @njit(cache=True, error_model="numpy")
@@ -74,13 +115,7 @@ def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, 
     W2 = np.zeros((nb, n_rot))
     sat = np.zeros(nb, dtype=np.int64)
     alive = np.ones(nb, dtype=np.bool_)
-    # running figures; the largest error and tilt are kept as the largest squared error and the
-    # smallest R33, and turned into metres and degrees at the end: sqrt and acos are monotonic, so
-    # this is the maximum of the per-row values to the bit, with one sqrt and one acos per vehicle
-    sq = np.zeros(nb)
-    e2max = np.zeros(nb)
-    r33min = np.full(nb, np.inf)
-    x2max = np.zeros(nb)
+    F = figures_start(nb)
     for c in range(nx):
         for j in range(nb):
             x[c, j] = X[c, i0 + j]
@@ -99,17 +134,7 @@ def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, 
             v = i0 + j
             if not shared_ref:
                 reference_at(reference_row(refs, v), t, r)
-            e2 = 0.0
-            x2 = 0.0
-            for k in range(3):  # the figures of row i, as the one-vehicle batch from its log
-                d = x[I_P + k, j] - r[REF_POS.start + k]
-                e2 += d * d
-                d = r[REF_POS.start + k] - X[I_P + k, v]
-                x2 += d * d
-            sq[j] += e2
-            e2max[j] = max(e2max[j], e2)
-            r33min[j] = min(r33min[j], _cos_tilt(model, x, j))
-            x2max[j] = max(x2max[j], x2)
+            figures_row(F, j, x[I_P:I_P + 3, j], r[REF_POS], X[I_P:I_P + 3, v], cos_tilt(model, x, j))
             if control:  # the single run's control update: measured state, controller, allocation
                 for k in range(nx):
                     xv[k] = x[k, j]
@@ -134,10 +159,7 @@ def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, 
                 X[c, v] = x[c, j]
         for k in range(n_rot):
             OMF[v, k] = math.sqrt(W2[j, k])
-        FIG[v, 0] = math.sqrt(sq[j] / (last[v] + 1))
-        FIG[v, 1] = math.sqrt(e2max[j])
-        FIG[v, 2] = math.degrees(math.acos(min(1.0, max(-1.0, r33min[j]))))
-        FIG[v, 3] = ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR * math.sqrt(x2max[j])
+        figures_end(F, j, last[v] + 1, FIG, v)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
