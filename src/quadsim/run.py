@@ -12,6 +12,8 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
+
 from quadsim.assemble import assemble, with_user_controller
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.io.errors import ScenarioError
@@ -120,7 +122,7 @@ def simulate_batch(scenarios: Sequence[Scenario], log_every: int = 0) -> BatchRe
     return fly_batch(setups, log_every)
 
 
-def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
+def simulate_closed_batch(scenarios: Sequence[Scenario], log_every: int = 0) -> ClosedBatchResult:
     """Simulate N closed-loop scenarios as one batch (:func:`quadsim.sim.closed_batch.fly_closed_setups`).
 
     They must share the grid (``duration``, ``dt``), ``integrator``, ``attitude_model``, ``frame``,
@@ -136,9 +138,14 @@ def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
     drops, faults) and the sensor tables of a single run are not kept (fly the scenario with
     :func:`simulate` for them). A crash is an event, not a status: its row has the status of its
     single run (``completed``, or ``diverged`` beyond the envelope).
+
+    ``log_every`` > 0 also keeps every ``log_every``-th row of each vehicle's trajectory (``log_t``,
+    ``log``, ``log_columns`` of the result: the rows its single run's trajectory has at those times,
+    the reference columns included), at ``8 x log columns`` bytes per kept row and vehicle.
     """
     if not scenarios:
         raise ScenarioError("scenarios", "the batch is empty")
+    _check_log_every(log_every)
     for j, s in enumerate(scenarios):
         if not s.closed_loop:
             raise ScenarioError(f"scenarios[{j}]", "is open loop; use quadsim.simulate_batch")
@@ -154,4 +161,9 @@ def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
         if not same:
             raise ScenarioError(f"scenarios[{j}]", "a closed-loop batch needs the same grid, integrator, frame, "
                                                   "controller type and rate, reference type and rotor count")
-    return fly_closed_setups(setups)
+    return fly_closed_setups(setups, log_every)
+
+
+def _check_log_every(log_every: int) -> None:
+    if isinstance(log_every, bool) or not isinstance(log_every, (int, np.integer)) or log_every < 0:
+        raise ScenarioError("log_every", f"must be a whole number >= 0 (0: no log), got {log_every!r}")

@@ -58,6 +58,16 @@ def test_hover_trim_any_yaw_spec_6(make_vehicle, preset, psi0):
     assert op.x[8] == pytest.approx(psi0)
 
 
+@pytest.mark.parametrize("psi0, wrapped", [(math.radians(200), math.radians(-160)), (math.radians(-200), math.radians(160)),
+                                            (7.0, 7.0 - 2 * math.pi), (math.pi, math.pi)])
+def test_trimmed_yaw_is_reported_in_minus_pi_to_pi(make_vehicle, psi0, wrapped):
+    """The yaw of an operating point lies in (-pi, pi] whichever turn it was asked for (200 deg was
+    once reported as 3.49 rad: the wrap handled only angles below -pi)."""
+    op = hover(make_vehicle("os4"), yaw=psi0)
+    assert -math.pi < op.x[8] <= math.pi
+    assert op.x[8] == pytest.approx(wrapped, abs=1e-12)
+
+
 @pytest.mark.parametrize("psi0", [0.0, 0.9])
 @pytest.mark.parametrize("preset", ["os4", "crazyflie2"])
 @pytest.mark.parametrize("drag", [False, True])

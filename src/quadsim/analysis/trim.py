@@ -32,6 +32,7 @@ import numpy as np
 from scipy.optimize import least_squares
 
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN, rhs_euler
+from quadsim.model.frames import wrap_angle
 from quadsim.model.params import VehicleParams
 from quadsim.model.rotation import quat_from_euler, rotation_matrix_from_euler
 from quadsim.model.rotor import allocate
@@ -294,7 +295,8 @@ def trim(params: VehicleParams, condition: TrimCondition, *, omega_max: float | 
 
 
 def _wrap(a: float) -> float:
-    return float(math.pi - math.fmod(math.pi - a, 2.0 * math.pi)) if abs(a) > math.pi else float(a)
+    """``a`` [rad] into (-pi, pi] (:func:`quadsim.model.frames.wrap_angle`); an angle inside is kept as it is."""
+    return float(wrap_angle(a)) if abs(a) > math.pi else float(a)
 
 
 def _rotor_speeds(params: VehicleParams, wrench: np.ndarray, cond: TrimCondition, omega_min: float,

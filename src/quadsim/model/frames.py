@@ -19,7 +19,7 @@ import math
 from enum import Enum
 
 import numpy as np
-from numba import njit, vectorize
+from numba import njit
 
 from quadsim.model.rotation import quat_multiply
 
@@ -53,8 +53,17 @@ def _wrap(a: float) -> float:
 
 #: :func:`_wrap` for compiled code (scalars).
 wrap_pi = njit(cache=True)(_wrap)
-#: :func:`_wrap` elementwise over arrays or scalars (a NumPy ufunc).
-wrap_angle = vectorize(["float64(float64)"], cache=True)(_wrap)
+
+
+def wrap_angle(a: np.ndarray | float) -> np.ndarray | np.float64:
+    """:func:`_wrap` elementwise over arrays or scalars [rad], in NumPy.
+
+    ``np.remainder`` is the floor modulo of Python's and Numba's float ``%`` (fmod, then the
+    divisor added where the signs differ), so the values equal :func:`wrap_pi`'s to the bit. Plain
+    NumPy, not a compiled ufunc: building one cost every process that imports this module about
+    0.3 s, cache or not.
+    """
+    return np.pi - np.remainder(np.pi - np.asarray(a, dtype=np.float64), 2.0 * np.pi)
 
 
 def yaw_angle(yaw: np.ndarray | float, frame: Frame) -> np.ndarray | float:

@@ -39,8 +39,10 @@ from quadsim.model.plant import Rotors, effects_plant_row, plant_arrays, plant_r
 from quadsim.model.state import I_P, n_body
 from quadsim.sim.closedloop import (ClosedLoopLog, LoopCarry, MocapFeed, Timing, fly_closed_effects_rows,
                                     fly_closed_kernel)
-from quadsim.sim.closed_soa import cos_tilt, figures_end, figures_row, figures_start, fly_closed_soa
-from quadsim.sim.columns import trajectory_table
+from quadsim.sim.closed_soa import (BatchLog, batch_log, cos_tilt, figures_end, figures_row, figures_start,
+                                    fly_closed_soa)
+from quadsim.sim.columns import tracking_table, trajectory_table
+from quadsim.sim.metrics import REF_COLUMNS
 from quadsim.sim.result import column_names
 from quadsim.sim.setup import Setup
 from quadsim.traj.reference import reference_arrays, reference_row
@@ -60,6 +62,7 @@ class BatchOutputs(NamedTuple):
     last: np.ndarray  # (N,) last valid rows
     FIG: np.ndarray  # (N, 4) BATCH_METRICS (RMS and max position error [m], max tilt [deg]), then the
     #                  single run's envelope bound on the position error [m]
+    log: BatchLog  # decimated rows of each vehicle (every 0: none)
 
 
 class MocapBatch(NamedTuple):
@@ -95,11 +98,13 @@ def vehicle_log(X0: np.ndarray, i: int, n: int, n_rot: int, motor_states: bool) 
 
 
 @njit(cache=True)
-def keep_vehicle(model: int, log, code: int, l: int, i: int, out) -> None:
+def keep_vehicle(model: int, log, code: int, l: int, i: int, out, kept) -> None:
     """Row ``i`` of ``out`` (:class:`BatchOutputs`) from a flown vehicle's log, valid up to row ``l``:
-    final state and rotor speeds, status, and the tracking figures :data:`BATCH_METRICS` with the
-    envelope bound of :func:`quadsim.sim.fly.envelope_reason`."""
+    final state and rotor speeds, status, the tracking figures :data:`BATCH_METRICS` with the
+    envelope bound of :func:`quadsim.sim.fly.envelope_reason`, and its rows of the
+    :class:`~quadsim.sim.closed_soa.BatchLog` ``kept``; ``out`` the first five arrays of :class:`BatchOutputs`."""
     XF, OMF, status, last, FIG = out
+    every = kept.every[0]
     X, REF, OMEGA = log.X, log.REF, log.OMEGA
     status[i] = code
     last[i] = l
@@ -112,30 +117,40 @@ def keep_vehicle(model: int, log, code: int, l: int, i: int, out) -> None:
     for r in range(l + 1):
         figures_row(F, 0, X[r, I_P:I_P + 3], REF[r, 0:3], X[0, I_P:I_P + 3], cos_tilt(model, XT, r))
     figures_end(F, 0, l + 1, FIG, i)
+    if every > 0:
+        for rr in range(l // every + 1):
+            src = rr * every
+            for k in range(X.shape[1]):
+                kept.X[rr, k, i] = X[src, k]
+            for k in range(OMEGA.shape[1]):
+                kept.OMEGA[rr, k, i] = OMEGA[src, k]
+            for k in range(4):
+                kept.REF[rr, k, i] = REF[src, k]
 
 
 @njit(cache=True, parallel=True)
-def fly_closed_batch(plants, X0, timing, ctrls, refs, allocs, mocap, out) -> None:
+def fly_closed_batch(plants, X0, timing, ctrls, refs, allocs, mocap, out, kept) -> None:
     """Fly N vehicles closed loop (the papers' plant) with :func:`~quadsim.sim.closedloop.fly_closed_kernel`.
 
     ``plants`` (:class:`~quadsim.model.plant.Plant` with ``P`` (N, PV_SIZE) and ``mixer``
     (N, 4, n_rot)), ``ctrls``, ``refs``, ``allocs`` are the single-vehicle inputs with every array
     stacked over the vehicles (row i: vehicle i), ``mocap`` a :class:`MocapBatch`; ``X0`` (N, nx)
-    initial states; ``timing`` shared. Fills ``out`` (:class:`BatchOutputs`) over each vehicle's
-    valid rows.
+    initial states; ``timing`` shared. Fills ``out`` (the first five arrays of :class:`BatchOutputs`)
+    over each vehicle's valid rows, and its rows of the :class:`~quadsim.sim.closed_soa.BatchLog` ``kept``.
     """
     n_veh = X0.shape[0]
     n = timing.t_grid.shape[0] - 1
     n_rot = allocs.P.shape[1]
+    XF, OMF, status, last, FIG = out
     for i in prange(n_veh):
         log = vehicle_log(X0, i, n, n_rot, False)
         code, l = fly_closed_kernel(plant_row(plants, i), timing, controller_row(ctrls, i), reference_row(refs, i),
                                     allocation_row(allocs, i), mocap_row(mocap, i), log)
-        keep_vehicle(plants.model, log, code, l, i, out)
+        keep_vehicle(plants.model, log, code, l, i, (XF, OMF, status, last, FIG), kept)
 
 
 @njit(cache=True, parallel=True)
-def fly_closed_effects_batch(plants, rotors, fx, fx_rows, X0, timing, ctrls, refs, allocs, mocap, out) -> None:
+def fly_closed_effects_batch(plants, rotors, fx, fx_rows, X0, timing, ctrls, refs, allocs, mocap, out, kept) -> None:
     """Fly N vehicles closed loop with the optional effects, each through
     :func:`~quadsim.sim.closedloop.fly_closed_effects_rows` over its whole grid (a single run's kernel).
 
@@ -150,13 +165,14 @@ def fly_closed_effects_batch(plants, rotors, fx, fx_rows, X0, timing, ctrls, ref
     n_rot = allocs.P.shape[1]
     model = plants.model
     motor_states = X0.shape[1] > n_body(model)
+    XF, OMF, status, last, FIG = out
     for i in prange(n_veh):
         log = vehicle_log(X0, i, n, n_rot, motor_states)
         rows = LoopCarry(0, n, np.zeros(n_rot), np.zeros(1, dtype=np.int64))
         plant = effects_plant_row(plants, rotors, fx, fx_rows, i)
         code, l = fly_closed_effects_rows(plant, timing, controller_row(ctrls, i), reference_row(refs, i),
                                           allocation_row(allocs, i), mocap_row(mocap, i), log, rows)
-        keep_vehicle(model, log, code, l, i, out)
+        keep_vehicle(model, log, code, l, i, (XF, OMF, status, last, FIG), kept)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -164,7 +180,11 @@ class ClosedBatchResult:
     """Final states and tracking figures of N closed-loop vehicles (columns as a trajectory).
 
     ``status`` holds each single run's RunStatus code (a crash on the ground is an event, not a
-    status); the event log and the sensor tables of a single run are not kept.
+    status); the event log and the sensor tables of a single run are not kept. With a log interval
+    (``log_every`` > 0), ``log`` (n_log, N, len(log_columns)) holds every vehicle's trajectory rows at
+    the times ``log_t`` (every ``log_every``-th grid time): the rows of its single run's
+    ``trajectory.csv`` at those times, reference columns included; rows after a vehicle stopped
+    (diverged, singular) are NaN.
     """
 
     columns: tuple[str, ...]
@@ -172,6 +192,9 @@ class ClosedBatchResult:
     status: np.ndarray = field(repr=False)
     stop_time: np.ndarray = field(repr=False)
     metrics: dict[str, np.ndarray] = field(repr=False)
+    log_columns: tuple[str, ...] = ()
+    log_t: np.ndarray | None = field(default=None, repr=False)
+    log: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def n(self) -> int:
@@ -215,10 +238,10 @@ def pack_setups(setups: Sequence[Setup]) -> dict[str, np.ndarray]:
 
 
 def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: str = "rk4",
-               vectorised: bool = True) -> BatchOutputs:
+               vectorised: bool = True, log_every: int = 0) -> BatchOutputs:
     """Fly packed arrays; returns :class:`BatchOutputs`, with the status of a completed vehicle whose
     largest position error is beyond its envelope bound set to DIVERGED (as :func:`quadsim.sim.fly.fly`
-    does for a single run).
+    does for a single run), and every ``log_every``-th row of each vehicle (0: none).
 
     The papers' plant without mocap feeds flies :func:`~quadsim.sim.closed_soa.fly_closed_soa`
     (``vectorised``; False: one vehicle per thread, the bench's baseline, the same numbers); the
@@ -228,7 +251,8 @@ def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: st
     n, nx = arrays["X0"].shape
     n_rot = arrays["PALLOC"].shape[1]
     out = BatchOutputs(np.empty((n, nx)), np.empty((n, n_rot)), np.empty(n, dtype=np.int64),
-                       np.empty(n, dtype=np.int64), np.empty((n, len(BATCH_METRICS) + 1)))
+                       np.empty(n, dtype=np.int64), np.empty((n, len(BATCH_METRICS) + 1)),
+                       batch_log(log_every, t_grid.shape[0] - 1, nx, n_rot, n))
     stages = kernel_stages(FIXED_STEP[integrator])
     ctrls = controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"])
     refs = reference_arrays(ref_kind, arrays["REFP"])
@@ -238,12 +262,12 @@ def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: st
         fly_closed_soa(stages, model, np.ascontiguousarray(arrays["PV"].T), np.ascontiguousarray(arrays["MIX"]), X,
                        t_grid, n_sub, controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"].copy()), refs,
                        bool(np.all(arrays["REFP"] == arrays["REFP"][0])), allocs,
-                       (np.empty((4, n)), out.OMF, out.status, out.last, out.FIG))
+                       (np.empty((4, n)), out.OMF, out.status, out.last, out.FIG), out.log)
         out.XF[:] = X.T
     else:
         plants = plant_arrays(model, arrays["PV"], arrays["MIX"])
         args = (arrays["X0"], Timing(stages, t_grid, n_sub), ctrls, refs, allocs,
-                MocapBatch(arrays["MOCAP"], arrays["MOCAP_ROWS"], arrays["MOCAP_EVERY"]), out)
+                MocapBatch(arrays["MOCAP"], arrays["MOCAP_ROWS"], arrays["MOCAP_EVERY"]), tuple(out[:5]), out.log)
         if effects_on:
             rotors = Rotors(*(arrays[f"rotors.{k}"] for k in Rotors._fields))
             fx = EffectsArrays(*(arrays[f"fx.{k}"] for k in EffectsArrays._fields))
@@ -266,13 +290,14 @@ def batch_groups(setups: Sequence[Setup]) -> list[np.ndarray]:
     return [np.array([i for i, k in enumerate(keys) if k == key]) for key in dict.fromkeys(keys)]
 
 
-def fly_closed_setups(setups: Sequence[Setup]) -> ClosedBatchResult:
+def fly_closed_setups(setups: Sequence[Setup], log_every: int = 0) -> ClosedBatchResult:
     """Fly N closed-loop setups as one batch (same grid, kinds and rotor count:
     :func:`quadsim.run.simulate_closed_batch` checks this and names the offending scenario).
 
     Vehicles with and without the optional effects, or with and without motor states, fly in
     separate kernel calls (:func:`batch_groups`), each vehicle through its single run's kernel;
-    the rows of the result are in the order of ``setups``.
+    the rows of the result are in the order of ``setups``. ``log_every`` > 0 keeps every
+    ``log_every``-th row of each vehicle (:class:`ClosedBatchResult`).
     """
     s0 = setups[0]
     n, n_rot = len(setups), s0.control.P_alloc.shape[0]
@@ -281,10 +306,19 @@ def fly_closed_setups(setups: Sequence[Setup]) -> ClosedBatchResult:
     status = np.empty(n, dtype=np.int64)
     stop_time = np.empty(n)
     FIG = np.empty((n, len(BATCH_METRICS) + 1))
+    log_t = s0.t_grid[::log_every] if log_every > 0 else None
+    log = np.full((len(log_t), n, len(columns) + len(REF_COLUMNS)), np.nan) if log_every > 0 else None
     for idx in batch_groups(setups):
-        XF, OMF, status[idx], last, FIG[idx] = run_packed(pack_setups([setups[i] for i in idx]), s0.t_grid,
-                                                          s0.integrator)
+        XF, OMF, status[idx], last, FIG[idx], kept = run_packed(pack_setups([setups[i] for i in idx]), s0.t_grid,
+                                                                s0.integrator, log_every=log_every)
         stop_time[idx] = s0.t_grid[last]
         final[idx] = trajectory_table(stop_time[idx], XF, s0.model, OMF, s0.frame)
+        if log is not None:
+            for r, t in enumerate(log_t):
+                rows = tracking_table(np.full(len(idx), t), np.ascontiguousarray(kept.X[r].T), s0.model,
+                                      np.ascontiguousarray(kept.OMEGA[r].T), s0.frame, kept.REF[r].T)
+                rows[r * log_every > last] = np.nan  # after the vehicle's last valid row
+                log[r, idx] = rows
     return ClosedBatchResult(columns=columns, final=final, status=status, stop_time=stop_time,
-                             metrics={k: FIG[:, j] for j, k in enumerate(BATCH_METRICS)})
+                             metrics={k: FIG[:, j] for j, k in enumerate(BATCH_METRICS)},
+                             log_columns=columns + REF_COLUMNS if log_every > 0 else (), log_t=log_t, log=log)

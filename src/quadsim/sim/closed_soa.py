@@ -10,9 +10,11 @@ allocation as a single run: :func:`quadsim.control.base.builtin_step`,
 :func:`quadsim.control.allocation.allocate_scheme`) and sets its body wrench
 :math:`M\,\omega^2` (spec section 4).
 
-Nothing is logged per time step: the tracking figures of :data:`SOA_FIGURES` are accumulated as the
-vehicles fly (RMS and largest position error, largest tilt, and the envelope bound of
-:func:`quadsim.sim.fly.envelope_reason`), so memory per vehicle is its inputs and outputs.
+Nothing is logged per time step unless asked: the tracking figures of :data:`SOA_FIGURES` are
+accumulated as the vehicles fly (RMS and largest position error, largest tilt, and the envelope bound
+of :func:`quadsim.sim.fly.envelope_reason`), so memory per vehicle is its inputs and outputs; a
+:class:`BatchLog` with ``every`` > 0 keeps every ``every``-th row (state, rotor speeds, reference) of
+each vehicle, the rows its single run logs at those times.
 
 Each vehicle does the arithmetic of its single run (:func:`quadsim.sim.closedloop.fly_closed_kernel`)
 in the same order, so final states, rotor speeds and statuses equal the single runs to the bit
@@ -22,6 +24,7 @@ in the same order, so final states, rotor speeds and statuses equal the single r
 from __future__ import annotations
 
 import math
+from typing import NamedTuple
 
 import numpy as np
 from numba import njit, prange
@@ -35,13 +38,46 @@ from quadsim.model.dynamics import body_wrench
 from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, NX_QUAT, QUAT_CODE
 from quadsim.sim.closedloop import measured_state
 from quadsim.sim.fly import ENVELOPE_ERROR_MIN, ENVELOPE_EXTENT_FACTOR
-from quadsim.traj.flat import NREF, REF_POS
+from quadsim.traj.flat import NREF, REF_POS, REF_YAW
 from quadsim.traj.reference import reference_at, reference_row
 
 _COMPLETED = int(RunStatus.COMPLETED)
 
 #: Columns of the figures ``FIG`` (N, 4): the batch metrics, then the envelope bound [m]
 SOA_FIGURES = ("rms_position_error", "max_position_error", "max_tilt_deg", "envelope_bound")
+
+
+class BatchLog(NamedTuple):
+    """Decimated logs of a closed-loop batch: rows 0, ``every``, 2 ``every``, ... of each vehicle's grid
+    (``every`` 0: none; the arrays then have no rows). Row ``r`` of vehicle ``v`` is its single run's log
+    row ``r * every``: NED state, rotor speeds and reference as :class:`~quadsim.sim.closedloop.ClosedLoopLog`
+    holds them; rows after a vehicle's last valid row are left as they were given (NaN)."""
+
+    every: np.ndarray  # (1,) int64: the interval [steps] (an array: a tuple holding a scalar cannot enter a prange body)
+    X: np.ndarray  # (n_log, nx, N) states (with motor speeds after the rigid-body states if they are states)
+    OMEGA: np.ndarray  # (n_log, n_rot, N) rotor speeds [rad/s]
+    REF: np.ndarray  # (n_log, 4, N) reference x, y, z [m] and yaw [rad], NED
+
+
+def batch_log(every: int, n_steps: int, nx: int, n_rot: int, n: int) -> BatchLog:
+    """A :class:`BatchLog` of NaN rows for ``n`` vehicles over ``n_steps`` steps (no rows if ``every`` is 0)."""
+    rows = n_steps // every + 1 if every > 0 else 0
+    return BatchLog(np.array([every], dtype=np.int64), np.full((rows, nx, n), np.nan), np.full((rows, n_rot, n), np.nan),
+                    np.full((rows, 4, n), np.nan))
+
+
+@njit(cache=True, error_model="numpy")
+def log_soa_row(log, row: int, v: int, x: np.ndarray, j: int, w2: np.ndarray, r: np.ndarray) -> None:
+    """Row ``row`` of vehicle ``v`` in ``log`` (:class:`BatchLog`): state column ``j`` of the block ``x``,
+    rotor speeds from their squares ``w2`` [(rad/s)^2] (as the single run's log, a square root each),
+    reference position and yaw of the evaluated reference ``r``."""
+    for c in range(x.shape[0]):
+        log.X[row, c, v] = x[c, j]
+    for k in range(w2.shape[0]):
+        log.OMEGA[row, k, v] = math.sqrt(w2[k])
+    for k in range(3):
+        log.REF[row, k, v] = r[REF_POS.start + k]
+    log.REF[row, 3, v] = r[REF_YAW]
 
 
 @njit(cache=True, error_model="numpy")
@@ -95,9 +131,10 @@ def figures_end(F: np.ndarray, j: int, rows: int, FIG: np.ndarray, v: int) -> No
 
 @njit(cache=True, error_model="numpy")
 def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: np.ndarray, t_grid: np.ndarray,
-               n_sub: int, ctrls, refs, shared_ref: bool, allocs, W: np.ndarray, OMF: np.ndarray,
-               status: np.ndarray, last: np.ndarray, FIG: np.ndarray) -> None:
+               n_sub: int, ctrls, refs, shared_ref: bool, allocs, out, log) -> None:
     """Fly block ``b`` of the vehicles (see :func:`fly_closed_soa`)."""
+    W, OMF, status, last, FIG = out
+    every = log.every[0]
     nx, n = X.shape
     n_steps = t_grid.shape[0] - 1
     n_rot = MIX.shape[2]
@@ -147,6 +184,8 @@ def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, 
                 body_wrench(W2[j], MIX[v], wrench)
                 for k in range(4):
                     W[k, v] = wrench[k]
+            if every > 0 and i % every == 0:
+                log_soa_row(log, i // every, v, x, j, W2[j], r)
         if i == n_steps or n_alive == 0:
             break
         # a vehicle that stops keeps its last good state in X[:, v] (not read again) and row i as its last
@@ -164,7 +203,7 @@ def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def fly_closed_soa(stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: np.ndarray, t_grid: np.ndarray,
-                   n_sub: int, ctrls, refs, shared_ref: bool, allocs, out) -> None:
+                   n_sub: int, ctrls, refs, shared_ref: bool, allocs, out, log) -> None:
     """Fly N vehicles of the papers' plant closed loop, vectorised across vehicles.
 
     Parameters
@@ -189,6 +228,8 @@ def fly_closed_soa(stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: n
     out : tuple
         ``(W, OMF, status, last, FIG)``: scratch body wrenches (4, N); the last rotor speeds (N, n_rot)
         [rad/s]; RunStatus codes and last valid rows (N,); the figures (N, 4) of :data:`SOA_FIGURES`.
+    log : BatchLog
+        The decimated rows to fill (``every`` 0: none).
     """
     W, OMF, status, last, FIG = out
     n = X.shape[1]
@@ -196,5 +237,5 @@ def fly_closed_soa(stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: n
         for v in range(n):
             W[k, v] = 0.0
     for b in prange((n + BLOCK - 1) // BLOCK):
-        _fly_block(b, stages, model, P, MIX, X, t_grid, n_sub, ctrls, refs, shared_ref, allocs, W, OMF, status,
-                   last, FIG)
+        _fly_block(b, stages, model, P, MIX, X, t_grid, n_sub, ctrls, refs, shared_ref, allocs,
+                   (W, OMF, status, last, FIG), log)

@@ -4,9 +4,10 @@ from __future__ import annotations
 
 import numpy as np
 
-from quadsim.model.frames import Frame, body_vectors, euler_angles, quaternions, world_vectors, wrap_angle
+from quadsim.model.frames import (Frame, body_vectors, euler_angles, quaternions, world_vectors, wrap_angle,
+                                  yaw_angle)
 from quadsim.model.rotation import eulers_from_quats, quats_from_eulers, rotate_rows_by_quat
-from quadsim.model.state import EULER, P_W, Q_WB, V_B, AttitudeModel, w_b_slice
+from quadsim.model.state import EULER, P_W, Q_WB, V_B, AttitudeModel, state_size, w_b_slice
 
 
 def trajectory_table(t: np.ndarray, X: np.ndarray, model: AttitudeModel, omega: np.ndarray,
@@ -44,3 +45,13 @@ def trajectory_table(t: np.ndarray, X: np.ndarray, model: AttitudeModel, omega: 
         t, world_vectors(p_W, frame), world_vectors(v_W, frame), body_vectors(v_B, frame),
         E_out, Q_out, body_vectors(w_B, frame), omega,
     ])
+
+
+def tracking_table(t: np.ndarray, X: np.ndarray, model: AttitudeModel, omega: np.ndarray, frame: Frame,
+                   REF: np.ndarray) -> np.ndarray:
+    """A closed-loop run's rows: :func:`trajectory_table`, then the reference columns
+    ``x_ref, y_ref, z_ref`` [m] and ``yaw_ref`` [rad] in ``frame`` from ``REF`` (n, 4) (NED, as
+    the kernels log it). ``X`` may carry motor speeds after the rigid-body states (not shown: ``omega``
+    holds them)."""
+    table = trajectory_table(t, X[:, : state_size(model)], model, omega, frame)
+    return np.column_stack([table, world_vectors(REF[:, :3], frame), yaw_angle(REF[:, 3], frame)])

@@ -24,11 +24,10 @@ import numpy as np
 from quadsim._version import __version__
 from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN
-from quadsim.model.frames import Frame, world_vectors, yaw_angle
 from quadsim.model.inputs import rotor_speeds_at
 from quadsim.model.state import P_W, state_size
 from quadsim.sim.closedloop import run_setup_commands
-from quadsim.sim.columns import trajectory_table
+from quadsim.sim.columns import tracking_table, trajectory_table
 from quadsim.sim.compile_ahead import compile_ahead
 from quadsim.sim.compiling import compile_notices
 from quadsim.sim.events import run_events
@@ -129,10 +128,11 @@ def make_result(setup: Setup, status: RunStatus, reason: str, X: np.ndarray, ome
     k = X.shape[0]
     t = setup.t_grid[:k]
     n = setup.plant.rotors.n
-    table = trajectory_table(t, X[:, : state_size(setup.model)], setup.model, omega, setup.frame)
     columns, units = column_names(n), column_units(n)
-    if REF is not None:
-        table = np.column_stack([table, world_vectors(REF[:, :3], setup.frame), yaw_angle(REF[:, 3], setup.frame)])
+    if REF is None:
+        table = trajectory_table(t, X[:, : state_size(setup.model)], setup.model, omega, setup.frame)
+    else:
+        table = tracking_table(t, X, setup.model, omega, setup.frame, REF)
         columns = columns + REF_COLUMNS
         units.update(REF_UNITS)
     extra: dict[str, Any] = {}

@@ -28,15 +28,29 @@ def _run(key: str):
     return quadsim.simulate(quadsim.load_scenario(name, overrides))
 
 
+#: Tolerance on the final row where this machine does not give the recorded bits, relative to
+#: max(|value|, 1). The recording machine's bits depend on its CPU: the compiled kernels target the
+#: host's instruction set, the C library picks its sin/cos/atan2 variant by CPU, and NumPy, SciPy
+#: and OpenBLAS dispatch their SIMD kernels by CPU, so another processor may differ in the last
+#: bits (seen: 1e-16 to 1e-14 on an AVX-512 AMD EPYC; 1.2e-10 on p000-hover, open-loop hover that
+#: amplifies round-off for 5 s). A change of the model moves these runs by far more.
+OTHER_CPU_RTOL = 1e-9
+
+
 @pytest.mark.parametrize("key", sorted(REFERENCE))
 def test_builtins_reproduce_the_recorded_foundation_bit_for_bit(key):
+    """Bit for bit where the CPU gives the recorded final row (then the whole trajectory's hash too);
+    else the final row within :data:`OTHER_CPU_RTOL`."""
     res = _run(key)
     ref = REFERENCE[key]
     d = np.ascontiguousarray(res.data)
     assert res.status.label == ref["status"]
     assert list(d.shape) == ref["shape"]
-    assert [float.hex(float(v)) for v in d[-1]] == ref["final"]
-    assert hashlib.sha256(d.tobytes()).hexdigest() == ref["sha256"]
+    if [float.hex(float(v)) for v in d[-1]] == ref["final"]:
+        assert hashlib.sha256(d.tobytes()).hexdigest() == ref["sha256"]
+        return
+    final = np.array([float.fromhex(h) for h in ref["final"]])
+    np.testing.assert_allclose(d[-1], final, rtol=0, atol=OTHER_CPU_RTOL * max(1.0, float(np.abs(final).max())))
 
 
 OFF_TABLES = {
