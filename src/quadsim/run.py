@@ -17,7 +17,7 @@ from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.io.errors import ScenarioError
 from quadsim.io.scenario import Scenario, load_scenario
 from quadsim.sim.batch import BatchResult, fly_batch
-from quadsim.sim.closed_batch import ClosedBatchResult, fly_closed_setups
+from quadsim.sim.closed_batch import ClosedBatchResult, closed_batch_key, fly_closed_setups
 from quadsim.sim.compiling import compile_notices
 from quadsim.sim.fly import fly
 from quadsim.sim.result import SimResult
@@ -143,15 +143,9 @@ def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
         if not s.closed_loop:
             raise ScenarioError(f"scenarios[{j}]", "is open loop; use quadsim.simulate_batch")
     setups = [assemble(s) for s in scenarios]
-    s0, c0 = setups[0], setups[0].control
+    key = closed_batch_key(setups[0])
     for j, s in enumerate(setups):
-        c = s.control
-        same = (s.model == s0.model and c.controller.kind == c0.controller.kind and c.n_sub == c0.n_sub
-                and c.reference.kind == c0.reference.kind and c.reference.params.shape == c0.reference.params.shape
-                and c.alloc_scheme == c0.alloc_scheme and c.P_alloc.shape == c0.P_alloc.shape
-                and s.t_grid.shape == s0.t_grid.shape and (s.t_grid == s0.t_grid).all()
-                and s.integrator == s0.integrator and s.frame == s0.frame)
-        if not same:
+        if closed_batch_key(s) != key:
             raise ScenarioError(f"scenarios[{j}]", "a closed-loop batch needs the same grid, integrator, frame, "
                                                   "controller type and rate, reference type and rotor count")
     return fly_closed_setups(setups)

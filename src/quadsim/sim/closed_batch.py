@@ -22,7 +22,8 @@ position error above ``ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR`` x the refer
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+import time
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -39,14 +40,17 @@ from quadsim.model.plant import Rotors, effects_plant_row, plant_arrays, plant_r
 from quadsim.model.state import I_P, n_body
 from quadsim.sim.closedloop import (ClosedLoopLog, LoopCarry, MocapFeed, Timing, fly_closed_effects_rows,
                                     fly_closed_kernel)
-from quadsim.sim.closed_soa import cos_tilt, figures_end, figures_row, figures_start, fly_closed_soa
+from quadsim.sim.closed_soa import cos_tilt, figures_end, figures_row, figures_start, fly_closed_soa, no_logs
 from quadsim.sim.columns import trajectory_table
-from quadsim.sim.result import column_names
+from quadsim.sim.fly import closed_result
+from quadsim.sim.result import SimResult, column_names
 from quadsim.sim.setup import Setup
 from quadsim.traj.reference import reference_arrays, reference_row
 
 _COMPLETED, _DIVERGED = int(RunStatus.COMPLETED), int(RunStatus.DIVERGED)
 
+#: Largest stacked logs of one :func:`fly_closed_logged` call [bytes]: :func:`logged_group_size`.
+LOG_BYTES_MAX = 256 * 2**20
 #: Per-vehicle figures of :func:`fly_closed_batch`, in column order of ``FIG``.
 BATCH_METRICS = ("rms_position_error", "max_position_error", "max_tilt_deg")
 
@@ -83,12 +87,17 @@ def allocation_row(allocs, i: int) -> AllocationInputs:
 
 
 @njit(cache=True)
-def vehicle_log(X0: np.ndarray, i: int, n: int, n_rot: int, motor_states: bool) -> ClosedLoopLog:
-    """A fresh :class:`~quadsim.sim.closedloop.ClosedLoopLog` of ``n + 1`` rows starting at ``X0[i]``
-    (as :func:`~quadsim.sim.closedloop.closed_loop_log`); it lives while vehicle ``i`` flies."""
+def vehicle_log(X0: np.ndarray, i: int, n: int, n_rot: int, motor_states: bool, logs) -> ClosedLoopLog:
+    """Vehicle ``i``'s :class:`~quadsim.sim.closedloop.ClosedLoopLog` of ``n + 1`` rows starting at ``X0[i]``
+    (as :func:`~quadsim.sim.closedloop.closed_loop_log`): its rows of the stacked ``logs`` (leading
+    axis: the vehicles), or with empty ``logs`` (:func:`~quadsim.sim.closed_soa.no_logs`) a fresh
+    one that lives while vehicle ``i`` flies."""
     nx = X0.shape[1]
-    log = ClosedLoopLog(np.empty((n + 1, nx)), np.empty((n + 1, 4)), np.empty((n + 1, n_rot)), np.empty(n + 1),
-                        np.empty((n + 1 if motor_states else 0, n_rot)))
+    if logs.X.shape[0] > 0:
+        log = ClosedLoopLog(logs.X[i], logs.REF[i], logs.OMEGA[i], logs.SAT[i], logs.WCMD[i])
+    else:
+        log = ClosedLoopLog(np.empty((n + 1, nx)), np.empty((n + 1, 4)), np.empty((n + 1, n_rot)), np.empty(n + 1),
+                            np.empty((n + 1 if motor_states else 0, n_rot)))
     for k in range(nx):
         log.X[0, k] = X0[i, k]
     return log
@@ -115,27 +124,28 @@ def keep_vehicle(model: int, log, code: int, l: int, i: int, out) -> None:
 
 
 @njit(cache=True, parallel=True)
-def fly_closed_batch(plants, X0, timing, ctrls, refs, allocs, mocap, out) -> None:
+def fly_closed_batch(plants, X0, timing, ctrls, refs, allocs, mocap, out, logs) -> None:
     """Fly N vehicles closed loop (the papers' plant) with :func:`~quadsim.sim.closedloop.fly_closed_kernel`.
 
     ``plants`` (:class:`~quadsim.model.plant.Plant` with ``P`` (N, PV_SIZE) and ``mixer``
     (N, 4, n_rot)), ``ctrls``, ``refs``, ``allocs`` are the single-vehicle inputs with every array
     stacked over the vehicles (row i: vehicle i), ``mocap`` a :class:`MocapBatch`; ``X0`` (N, nx)
     initial states; ``timing`` shared. Fills ``out`` (:class:`BatchOutputs`) over each vehicle's
-    valid rows.
+    valid rows, and the stacked ``logs`` unless they are empty (:func:`vehicle_log`).
     """
     n_veh = X0.shape[0]
     n = timing.t_grid.shape[0] - 1
     n_rot = allocs.P.shape[1]
     for i in prange(n_veh):
-        log = vehicle_log(X0, i, n, n_rot, False)
+        log = vehicle_log(X0, i, n, n_rot, False, logs)
         code, l = fly_closed_kernel(plant_row(plants, i), timing, controller_row(ctrls, i), reference_row(refs, i),
                                     allocation_row(allocs, i), mocap_row(mocap, i), log)
         keep_vehicle(plants.model, log, code, l, i, out)
 
 
 @njit(cache=True, parallel=True)
-def fly_closed_effects_batch(plants, rotors, fx, fx_rows, X0, timing, ctrls, refs, allocs, mocap, out) -> None:
+def fly_closed_effects_batch(plants, rotors, fx, fx_rows, X0, timing, ctrls, refs, allocs, mocap, out,
+                             logs) -> None:
     """Fly N vehicles closed loop with the optional effects, each through
     :func:`~quadsim.sim.closedloop.fly_closed_effects_rows` over its whole grid (a single run's kernel).
 
@@ -151,7 +161,7 @@ def fly_closed_effects_batch(plants, rotors, fx, fx_rows, X0, timing, ctrls, ref
     model = plants.model
     motor_states = X0.shape[1] > n_body(model)
     for i in prange(n_veh):
-        log = vehicle_log(X0, i, n, n_rot, motor_states)
+        log = vehicle_log(X0, i, n, n_rot, motor_states, logs)
         rows = LoopCarry(0, n, np.zeros(n_rot), np.zeros(1, dtype=np.int64))
         plant = effects_plant_row(plants, rotors, fx, fx_rows, i)
         code, l = fly_closed_effects_rows(plant, timing, controller_row(ctrls, i), reference_row(refs, i),
@@ -215,14 +225,15 @@ def pack_setups(setups: Sequence[Setup]) -> dict[str, np.ndarray]:
 
 
 def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: str = "rk4",
-               vectorised: bool = True) -> BatchOutputs:
-    """Fly packed arrays; returns :class:`BatchOutputs`, with the status of a completed vehicle whose
-    largest position error is beyond its envelope bound set to DIVERGED (as :func:`quadsim.sim.fly.fly`
-    does for a single run).
+               vectorised: bool = True, logs: ClosedLoopLog | None = None) -> BatchOutputs:
+    """Fly packed arrays; returns :class:`BatchOutputs` with the kernels' statuses (the envelope of a
+    single run is not applied here: :func:`envelope_status`).
 
     The papers' plant without mocap feeds flies :func:`~quadsim.sim.closed_soa.fly_closed_soa`
     (``vectorised``; False: one vehicle per thread, the bench's baseline, the same numbers); the
-    effects plant :func:`fly_closed_effects_batch`, a mocap feed :func:`fly_closed_batch`.
+    effects plant :func:`fly_closed_effects_batch`, a mocap feed :func:`fly_closed_batch`. ``logs``
+    (:func:`stacked_logs`) are filled with every vehicle's rows, as its single run logs them;
+    None: nothing is logged.
     """
     model, ctrl_kind, ref_kind, alloc, n_sub, effects_on = arrays["kinds"]
     n, nx = arrays["X0"].shape
@@ -230,6 +241,7 @@ def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: st
     out = BatchOutputs(np.empty((n, nx)), np.empty((n, n_rot)), np.empty(n, dtype=np.int64),
                        np.empty(n, dtype=np.int64), np.empty((n, len(BATCH_METRICS) + 1)))
     stages = kernel_stages(FIXED_STEP[integrator])
+    logs = no_logs(n_rot) if logs is None else logs
     ctrls = controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"])
     refs = reference_arrays(ref_kind, arrays["REFP"])
     allocs = AllocationInputs(alloc, arrays["PALLOC"], arrays["W2MIN"], arrays["W2MAX"])
@@ -238,20 +250,27 @@ def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: st
         fly_closed_soa(stages, model, np.ascontiguousarray(arrays["PV"].T), np.ascontiguousarray(arrays["MIX"]), X,
                        t_grid, n_sub, controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"].copy()), refs,
                        bool(np.all(arrays["REFP"] == arrays["REFP"][0])), allocs,
-                       (np.empty((4, n)), out.OMF, out.status, out.last, out.FIG))
+                       (np.empty((4, n)), out.OMF, out.status, out.last, out.FIG), logs)
         out.XF[:] = X.T
     else:
         plants = plant_arrays(model, arrays["PV"], arrays["MIX"])
         args = (arrays["X0"], Timing(stages, t_grid, n_sub), ctrls, refs, allocs,
-                MocapBatch(arrays["MOCAP"], arrays["MOCAP_ROWS"], arrays["MOCAP_EVERY"]), out)
+                MocapBatch(arrays["MOCAP"], arrays["MOCAP_ROWS"], arrays["MOCAP_EVERY"]), out, logs)
         if effects_on:
             rotors = Rotors(*(arrays[f"rotors.{k}"] for k in Rotors._fields))
             fx = EffectsArrays(*(arrays[f"fx.{k}"] for k in EffectsArrays._fields))
             fly_closed_effects_batch(plants, rotors, fx, arrays["FX_ROWS"], *args)
         else:
             fly_closed_batch(plants, *args)
-    out.status[(out.status == _COMPLETED) & (out.FIG[:, 1] > out.FIG[:, 3])] = _DIVERGED
     return out
+
+
+def envelope_status(out: BatchOutputs) -> np.ndarray:
+    """The statuses of ``out`` with a completed vehicle whose largest position error is beyond its
+    envelope bound set to DIVERGED (as :func:`quadsim.sim.fly.fly` does for a single run)."""
+    status = out.status.copy()
+    status[(status == _COMPLETED) & (out.FIG[:, 1] > out.FIG[:, 3])] = _DIVERGED
+    return status
 
 
 def run_packed_per_vehicle(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: str = "rk4") -> BatchOutputs:
@@ -282,9 +301,72 @@ def fly_closed_setups(setups: Sequence[Setup]) -> ClosedBatchResult:
     stop_time = np.empty(n)
     FIG = np.empty((n, len(BATCH_METRICS) + 1))
     for idx in batch_groups(setups):
-        XF, OMF, status[idx], last, FIG[idx] = run_packed(pack_setups([setups[i] for i in idx]), s0.t_grid,
-                                                          s0.integrator)
+        out = run_packed(pack_setups([setups[i] for i in idx]), s0.t_grid, s0.integrator)
+        XF, OMF, _, last, FIG[idx] = out
+        status[idx] = envelope_status(out)
         stop_time[idx] = s0.t_grid[last]
         final[idx] = trajectory_table(stop_time[idx], XF, s0.model, OMF, s0.frame)
     return ClosedBatchResult(columns=columns, final=final, status=status, stop_time=stop_time,
                              metrics={k: FIG[:, j] for j, k in enumerate(BATCH_METRICS)})
+
+
+def closed_batch_key(setup: Setup) -> tuple:
+    """What closed-loop setups flown in one batch must share: attitude form, controller type and rate,
+    reference type and packed size, allocation scheme, rotor count, grid (``duration``, ``dt``: the
+    grid is built from them), integrator and frame. Equal keys: one batch call."""
+    c = setup.control
+    return (int(setup.model), int(c.controller.kind), c.n_sub, int(c.reference.kind), c.reference.params.shape,
+            c.alloc_scheme, c.P_alloc.shape, setup.duration, setup.dt, setup.t_grid.shape[0], setup.integrator,
+            setup.frame)
+
+
+def logged_key(setup: Setup) -> tuple:
+    """:func:`closed_batch_key` plus what picks the kernel (effects on, motor states, a mocap feed):
+    setups with equal keys fly in one kernel call of :func:`fly_closed_logged`."""
+    return closed_batch_key(setup) + (bool(setup.effects.on), bool(setup.effects.motor_states),
+                                      setup.control.mocap.shape[0] > 0)
+
+
+def log_bytes(setup: Setup) -> int:
+    """Bytes of one vehicle's log (:class:`~quadsim.sim.closedloop.ClosedLoopLog`) in :func:`stacked_logs`."""
+    n_rot = setup.control.P_alloc.shape[0]
+    cols = setup.x0.shape[0] + 4 + n_rot + 1 + (n_rot if setup.effects.motor_states else 0)
+    return 8 * setup.t_grid.shape[0] * cols
+
+
+def logged_group_size(setup: Setup) -> int:
+    """Vehicles like ``setup`` whose logs fit in :data:`LOG_BYTES_MAX` (at least 1)."""
+    return max(1, LOG_BYTES_MAX // log_bytes(setup))
+
+
+def stacked_logs(setups: Sequence[Setup]) -> ClosedLoopLog:
+    """Empty logs of N vehicles, one row block each (leading axis: the vehicles), as
+    :func:`~quadsim.sim.closedloop.closed_loop_log` makes one: ``X`` (N, n + 1, nx), ``REF``
+    (N, n + 1, 4), ``OMEGA`` (N, n + 1, n_rot), ``SAT`` (N, n + 1), ``WCMD`` (N, n + 1 or 0, n_rot)."""
+    s0 = setups[0]
+    n, rows, n_rot = len(setups), s0.t_grid.shape[0], s0.control.P_alloc.shape[0]
+    return ClosedLoopLog(np.empty((n, rows, s0.x0.shape[0])), np.empty((n, rows, 4)), np.empty((n, rows, n_rot)),
+                         np.empty((n, rows)), np.empty((n, rows if s0.effects.motor_states else 0, n_rot)))
+
+
+def fly_closed_logged(setups: Sequence[Setup]) -> Iterator[SimResult]:
+    """Fly N closed-loop setups with equal :func:`logged_key` in one kernel call, keeping every
+    vehicle's log, and yield each vehicle's :class:`~quadsim.sim.result.SimResult` in order.
+
+    Each vehicle flies its single run's arithmetic (the vectorised or the per-vehicle kernel of
+    :func:`run_packed`, both equal to the single run to the bit) into its rows of
+    :func:`stacked_logs`; its result is then made by the single run's own code
+    (:func:`quadsim.sim.fly.closed_result`: reason, envelope, events, sensors, metrics), so it equals
+    ``quadsim.simulate`` of the same scenario but for ``wall_time_s`` (the batch's time, shared out
+    equally). The logs take :func:`log_bytes` per vehicle: callers bound N with
+    :func:`logged_group_size`.
+    """
+    s0 = setups[0]
+    start = time.perf_counter()
+    logs = stacked_logs(setups)
+    out = run_packed(pack_setups(setups), s0.t_grid, s0.integrator, logs=logs)
+    wall = (time.perf_counter() - start) / len(setups)
+    for i, setup in enumerate(setups):
+        WCMD = logs.WCMD[i] if setup.effects.motor_states else logs.OMEGA[i]
+        yield closed_result(setup, RunStatus(int(out.status[i])), int(out.last[i]), logs.X[i], logs.REF[i],
+                            logs.OMEGA[i], WCMD, wall)

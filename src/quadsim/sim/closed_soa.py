@@ -10,9 +10,12 @@ allocation as a single run: :func:`quadsim.control.base.builtin_step`,
 :func:`quadsim.control.allocation.allocate_scheme`) and sets its body wrench
 :math:`M\,\omega^2` (spec section 4).
 
-Nothing is logged per time step: the tracking figures of :data:`SOA_FIGURES` are accumulated as the
-vehicles fly (RMS and largest position error, largest tilt, and the envelope bound of
-:func:`quadsim.sim.fly.envelope_reason`), so memory per vehicle is its inputs and outputs.
+By default nothing is logged per time step: the tracking figures of :data:`SOA_FIGURES` are
+accumulated as the vehicles fly (RMS and largest position error, largest tilt, and the envelope
+bound of :func:`quadsim.sim.fly.envelope_reason`), so memory per vehicle is its inputs and outputs.
+Given stacked log buffers (a :class:`~quadsim.sim.closedloop.ClosedLoopLog` whose arrays have a
+leading vehicle axis), each vehicle's rows are also written there, as its single run logs them
+(the sweeps' logged batch, :func:`quadsim.sim.closed_batch.fly_closed_logged`).
 
 Each vehicle does the arithmetic of its single run (:func:`quadsim.sim.closedloop.fly_closed_kernel`)
 in the same order, so final states, rotor speeds and statuses equal the single runs to the bit
@@ -33,9 +36,9 @@ from quadsim.integrate.batch import BLOCK, guarded_step
 from quadsim.integrate.status import RunStatus
 from quadsim.model.dynamics import body_wrench
 from quadsim.model.state import I_EULER, I_P, I_PITCH, I_Q, NX_QUAT, QUAT_CODE
-from quadsim.sim.closedloop import measured_state
+from quadsim.sim.closedloop import ClosedLoopLog, measured_state
 from quadsim.sim.fly import ENVELOPE_ERROR_MIN, ENVELOPE_EXTENT_FACTOR
-from quadsim.traj.flat import NREF, REF_POS
+from quadsim.traj.flat import NREF, REF_POS, REF_YAW
 from quadsim.traj.reference import reference_at, reference_row
 
 _COMPLETED = int(RunStatus.COMPLETED)
@@ -96,7 +99,7 @@ def figures_end(F: np.ndarray, j: int, rows: int, FIG: np.ndarray, v: int) -> No
 @njit(cache=True, error_model="numpy")
 def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: np.ndarray, t_grid: np.ndarray,
                n_sub: int, ctrls, refs, shared_ref: bool, allocs, W: np.ndarray, OMF: np.ndarray,
-               status: np.ndarray, last: np.ndarray, FIG: np.ndarray) -> None:
+               status: np.ndarray, last: np.ndarray, FIG: np.ndarray, logs) -> None:
     """Fly block ``b`` of the vehicles (see :func:`fly_closed_soa`)."""
     nx, n = X.shape
     n_steps = t_grid.shape[0] - 1
@@ -115,6 +118,7 @@ def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, 
     W2 = np.zeros((nb, n_rot))
     sat = np.zeros(nb, dtype=np.int64)
     alive = np.ones(nb, dtype=np.bool_)
+    logged = logs.X.shape[0] > 0
     F = figures_start(nb)
     for c in range(nx):
         for j in range(nb):
@@ -147,6 +151,8 @@ def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, 
                 body_wrench(W2[j], MIX[v], wrench)
                 for k in range(4):
                     W[k, v] = wrench[k]
+            if logged:
+                log_row(logs, v, i, x, j, r, W2[j], sat[j])
         if i == n_steps or n_alive == 0:
             break
         # a vehicle that stops keeps its last good state in X[:, v] (not read again) and row i as its last
@@ -162,9 +168,30 @@ def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, 
         figures_end(F, j, last[v] + 1, FIG, v)
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def log_row(logs, v: int, i: int, x: np.ndarray, j: int, r: np.ndarray, w2: np.ndarray, sat: int) -> None:
+    """Row ``i`` of vehicle ``v``'s log in the stacked ``logs`` as :func:`~quadsim.sim.closedloop.closed_loop`
+    writes it: the state (column ``j`` of the block ``x``), the reference ``r`` (x, y, z [m], yaw [rad]),
+    the held rotor speeds ``sqrt(w2)`` [rad/s] and the saturation flag."""
+    for c in range(x.shape[0]):
+        logs.X[v, i, c] = x[c, j]
+    for k in range(3):
+        logs.REF[v, i, k] = r[REF_POS.start + k]
+    logs.REF[v, i, 3] = r[REF_YAW]
+    for k in range(w2.shape[0]):
+        logs.OMEGA[v, i, k] = math.sqrt(w2[k])
+    logs.SAT[v, i] = sat
+
+
+def no_logs(n_rot: int) -> ClosedLoopLog:
+    """Empty stacked logs: :func:`fly_closed_soa` (and the per-vehicle batch) keep no rows."""
+    return ClosedLoopLog(np.empty((0, 0, 0)), np.empty((0, 0, 4)), np.empty((0, 0, n_rot)), np.empty((0, 0)),
+                         np.empty((0, 0, n_rot)))
+
+
 @njit(cache=True, parallel=True, error_model="numpy")
 def fly_closed_soa(stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: np.ndarray, t_grid: np.ndarray,
-                   n_sub: int, ctrls, refs, shared_ref: bool, allocs, out) -> None:
+                   n_sub: int, ctrls, refs, shared_ref: bool, allocs, out, logs) -> None:
     """Fly N vehicles of the papers' plant closed loop, vectorised across vehicles.
 
     Parameters
@@ -189,6 +216,9 @@ def fly_closed_soa(stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: n
     out : tuple
         ``(W, OMF, status, last, FIG)``: scratch body wrenches (4, N); the last rotor speeds (N, n_rot)
         [rad/s]; RunStatus codes and last valid rows (N,); the figures (N, 4) of :data:`SOA_FIGURES`.
+    logs : ClosedLoopLog
+        Stacked logs (``X`` (N, n + 1, nx), ``REF`` (N, n + 1, 4), ``OMEGA`` (N, n + 1, n_rot), ``SAT``
+        (N, n + 1); ``WCMD`` unused) filled over each vehicle's valid rows, or :func:`no_logs`.
     """
     W, OMF, status, last, FIG = out
     n = X.shape[1]
@@ -197,4 +227,4 @@ def fly_closed_soa(stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: n
             W[k, v] = 0.0
     for b in prange((n + BLOCK - 1) // BLOCK):
         _fly_block(b, stages, model, P, MIX, X, t_grid, n_sub, ctrls, refs, shared_ref, allocs, W, OMF, status,
-                   last, FIG)
+                   last, FIG, logs)

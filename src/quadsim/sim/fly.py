@@ -103,7 +103,21 @@ def _fly(setup: Setup, progress: Callable[[float], None] | None, controller) -> 
         cmd = (setup.command.times, setup.command.values, int(setup.command.kind))
         return make_result(setup, status, reason, X, omega, wall, lambda i: cmd)
     status, last, X, REF, OMEGA, SAT, WCMD = run_setup_commands(setup, setup.integrator, controller, progress)
-    wall = time.perf_counter() - start
+    return closed_result(setup, status, last, X, REF, OMEGA, WCMD, time.perf_counter() - start)
+
+
+def closed_result(setup: Setup, status: RunStatus, last: int, X: np.ndarray, REF: np.ndarray, OMEGA: np.ndarray,
+                  WCMD: np.ndarray, wall: float) -> SimResult:
+    """The result of a closed-loop run of ``setup`` from its log (NED, rows up to ``last`` valid).
+
+    ``status`` is the kernel's :class:`~quadsim.integrate.status.RunStatus`, ``X`` (n + 1, nx) the
+    states, ``REF`` (n + 1, 4) the reference, ``OMEGA`` (n + 1, N) the rotor speeds [rad/s] and
+    ``WCMD`` (n + 1, N) the commanded speeds (:func:`quadsim.sim.closedloop.run_setup_commands`);
+    ``wall`` the time it took [s]. Adds the reason (a stop, or the envelope of
+    :func:`envelope_reason`), the events, sensors, reference columns and metrics
+    (:func:`make_result`). A single run and the logged closed-loop batch
+    (:func:`quadsim.sim.closed_batch.fly_closed_logged`) both end here.
+    """
     k = last + 1
     t_stop = float(setup.t_grid[min(k, len(setup.t_grid) - 1)])
     reason = ""

@@ -2,9 +2,12 @@
 
 Every run goes through :func:`run_group`: the batchable open-loop runs of a group (same horizon,
 step, fixed-step integrator, attitude form, frame, rotor count; a constant rotor command) go
-through :func:`quadsim.run.simulate_batch` in one call, every other run (closed loop,
-adaptive integrators, command tables) through the single-run path :func:`quadsim.simulate`,
-the code of ``quadsim fly``. A run never raises:
+through :func:`quadsim.run.simulate_batch` in one call; the closed-loop runs that share a
+structure (:func:`quadsim.sim.closed_batch.logged_key`) through the logged closed-loop batch
+(:func:`quadsim.sim.closed_batch.fly_closed_logged`: one kernel call, then the single run's own
+result and metric code per run, so their rows equal the single path's to the bit); every other
+run (adaptive integrators, open-loop command tables, a run the batch refuses) through the
+single-run path :func:`quadsim.simulate`, the code of ``quadsim fly``. A run never raises:
 an invalid scenario is an ``invalid`` row, an exception an ``error`` row, a run that stops early
 a ``diverged`` / ``singular`` row, each with its reason.
 
@@ -32,6 +35,8 @@ FINAL_COLUMNS = ("final_t", "final_x", "final_y", "final_z", "final_roll", "fina
 _STATE_OF = {c: c[len("final_"):] for c in FINAL_COLUMNS}
 #: Statuses of a row besides :class:`~quadsim.integrate.status.RunStatus` labels.
 INVALID, ERROR = "invalid", "error"
+#: :func:`batch_key` of a closed-loop run (grouped by structure once assembled: :func:`closed_groups`).
+CLOSED = ("closed",)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -106,35 +111,42 @@ def run_group(runs: Sequence[Run], exact: bool = False) -> list[dict[str, Any]]:
     """Simulate a group of prepared runs; one row per run, in the order given.
 
     Batchable open-loop runs share one :func:`~quadsim.run.simulate_batch` call per batch
-    key (:func:`batch_key`); with ``exact`` every run takes the single-run path instead (the
-    code of ``quadsim fly``: rows reproduce bit for bit; the batch agrees with it to about 1e-13).
-    Closed-loop runs take :func:`quadsim.simulate` one by one (a batched closed loop plugs in
-    here: give them a key in :func:`batch_key` and a runner beside :func:`_run_batch`).
+    key (:func:`batch_key`); closed-loop runs of one structure share a logged batch call
+    (:func:`_run_closed_batch`, rows equal to the single path's to the bit); with ``exact`` every
+    run takes the single-run path instead (the code of ``quadsim fly``: rows reproduce bit for
+    bit; the open-loop batch agrees with it to about 1e-13).
     """
     rows: dict[int, dict[str, Any]] = {}
     batches: dict[tuple, list[Run]] = {}
     singles: list[Run] = []
+    closed: list[Run] = []
     for run in runs:
         key = None if exact else batch_key(run)
-        (batches.setdefault(key, []) if key is not None else singles).append(run)
-    for members in batches.values():
+        if key == CLOSED:
+            closed.append(run)
+        else:
+            (batches.setdefault(key, []) if key is not None else singles).append(run)
+    groups = [(_run_batch, members, members) for members in batches.values()]
+    groups += [(_run_closed_batch, members, [run for run, _ in members]) for members in closed_groups(closed, singles)]
+    for fly_group, members, group_runs in groups:
         try:
-            rows.update(_run_batch(members))
+            rows.update(fly_group(members))
         except ImportError:  # a broken install is not a refusal: never hide it behind the slow path
             raise
         except Exception:  # noqa: BLE001 - the batch refused the group: fly them one by one
-            singles.extend(members)
+            singles.extend(group_runs)
     for run in singles:
         rows[run.run_id] = _run_single(run)
     return [rows[run.run_id] for run in runs]
 
 
 def batch_key(run: Run) -> tuple | None:
-    """Runs with equal keys can share one open-loop batch call; None: not batchable."""
+    """Runs with equal keys can share one open-loop batch call; None: not batchable; :data:`CLOSED`:
+    a closed loop (grouped after assembly by :func:`closed_groups`)."""
     from quadsim.integrate.tableau import FIXED_STEP
 
     if run.scenario.closed_loop:
-        return None
+        return CLOSED
     s = run.scenario
     sim, inp = s.simulation, s.input
     command = inp.rotor_speeds if inp.rotor_speeds is not None else inp.rotor_thrusts
@@ -164,6 +176,37 @@ def _run_batch(runs: list[Run]) -> dict[int, dict[str, Any]]:
     return out
 
 
+def closed_groups(runs: Sequence[Run], singles: list[Run]) -> list[list[tuple[Run, Any]]]:
+    """Closed-loop runs as groups of ``(run, setup)`` that fly one logged batch call: equal
+    :func:`~quadsim.sim.closed_batch.logged_key`, at most
+    :func:`~quadsim.sim.closed_batch.logged_group_size` runs (logs of a group <= 256 MB). A run whose
+    assembly fails goes to ``singles`` (the single path gives its row)."""
+    from quadsim.assemble import assemble
+    from quadsim.sim.closed_batch import logged_group_size, logged_key
+
+    by_key: dict[tuple, list[tuple[Run, Any]]] = {}
+    for run in runs:
+        try:
+            setup = assemble(run.scenario)
+        except Exception:  # noqa: BLE001 - its row comes from the single path, with the reason
+            singles.append(run)
+            continue
+        by_key.setdefault(logged_key(setup), []).append((run, setup))
+    out = []
+    for members in by_key.values():
+        size = logged_group_size(members[0][1])
+        out += [members[k:k + size] for k in range(0, len(members), size)]
+    return out
+
+
+def _run_closed_batch(members: list[tuple[Run, Any]]) -> dict[int, dict[str, Any]]:
+    from quadsim.sim.closed_batch import fly_closed_logged
+
+    with np.errstate(all="ignore"):
+        results = list(zip(members, fly_closed_logged([setup for _, setup in members])))
+    return {run.run_id: _result_row(run, result) for (run, _), result in results}
+
+
 def _run_single(run: Run) -> dict[str, Any]:
     from quadsim.run import simulate
 
@@ -174,6 +217,11 @@ def _run_single(run: Run) -> dict[str, Any]:
         return _row(run.run_id, run.seed, run.values, INVALID, str(exc))
     except Exception as exc:  # noqa: BLE001 - a row, never a crash
         return _row(run.run_id, run.seed, run.values, ERROR, _exc_text(exc))
+    return _result_row(run, result)
+
+
+def _result_row(run: Run, result) -> dict[str, Any]:
+    """The row of ``run`` from its :class:`~quadsim.sim.result.SimResult` (single path or logged batch)."""
     last = result.data[-1]
     final = {c: float(last[result.columns.index(_STATE_OF[c])]) for c in FINAL_COLUMNS}
     metrics = {str(k): _float(v) for k, v in result.metrics.items()}
