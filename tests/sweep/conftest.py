@@ -52,6 +52,14 @@ key = "vehicle.arm_length"
 values = [0.20, 0.23]
 """
 
+#: A Crazyflie 2.0 mass [kg] drawn around the preset's, for the closed-loop studies.
+CF2_MASS_VARY = """[[vary]]
+key = "vehicle.mass"
+distribution = "uniform"
+low = 0.026
+high = 0.031
+"""
+
 #: Runs of the standard study used by the cluster tests (draws per grid point x 2).
 N_DRAWS = 2000
 #: Bounded waits [s].

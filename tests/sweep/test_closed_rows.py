@@ -13,16 +13,16 @@ from quadsim.sweep import load_sweep, prepare
 from quadsim.sweep.montecarlo import FINAL_COLUMNS, Run, _run_closed_batch, _run_single, closed_groups, run_group
 from quadsim.sweep.spec import fly_command
 
-from .conftest import write_sweep
+from .conftest import CF2_MASS_VARY, write_sweep
 
 #: Gains, mass, initial state and wind varied; wind 0 flies the vectorised kernel, wind 2.5 m/s the
 #: effects kernel (two groups).
-MIXED = """base = "step-pid"
-seed = 3
-n_runs = 6
-[set]
-"simulation.duration" = 1.5
-"wind.velocity" = [0.0, 0.0, 0.0]
+def _head(base: str, seed: int, n_runs: int, duration: float) -> str:
+    """The first lines of a sweep file: base, seed, draws and the flight's duration [s] in ``[set]``."""
+    return f'base = "{base}"\nseed = {seed}\nn_runs = {n_runs}\n[set]\n"simulation.duration" = {duration}\n'
+
+
+MIXED = _head("step-pid", 3, 6, 1.5) + """"wind.velocity" = [0.0, 0.0, 0.0]
 "controller.pid.kp_pos" = [1.9, 1.9, 1.9]
 "initial.attitude" = [0.0, 0.0, 0.0]
 [[vary]]
@@ -30,12 +30,7 @@ key = "controller.pid.kp_pos[0]"
 distribution = "uniform"
 low = 1.0
 high = 3.0
-[[vary]]
-key = "vehicle.mass"
-distribution = "uniform"
-low = 0.026
-high = 0.031
-[[vary]]
+""" + CF2_MASS_VARY + """[[vary]]
 key = "initial.attitude[0]"
 distribution = "normal"
 mean = 0.0
@@ -49,12 +44,7 @@ values = [0.0, 2.5]
 #: beyond the envelope), a spin that overflows in some (non-finite: diverged at the first step),
 #: masses <= 0 (invalid on load) or too heavy for the rotors (invalid on assembly). ``{faults}``:
 #: the fault line or nothing (then the vectorised kernel flies the valid runs).
-FAILING = """base = "step-pid"
-seed = 5
-n_runs = 16
-[set]
-"simulation.duration" = 5.0
-"initial.angular_velocity" = [0.0, 0.0, 0.0]
+FAILING = _head("step-pid", 5, 16, 5.0) + """"initial.angular_velocity" = [0.0, 0.0, 0.0]
 {faults}
 [[vary]]
 key = "vehicle.mass"
@@ -181,16 +171,7 @@ def test_runs_are_grouped_by_structure_and_logs_are_bounded(tmp_path, monkeypatc
 
 
 def test_mocap_fed_and_exact_runs(tmp_path):
-    text = """base = "mocap-geometric"
-n_runs = 3
-[set]
-"simulation.duration" = 1.2
-[[vary]]
-key = "vehicle.mass"
-distribution = "uniform"
-low = 0.026
-high = 0.031
-"""
+    text = _head("mocap-geometric", 0, 3, 1.2) + CF2_MASS_VARY
     sweep = load_sweep(write_sweep(tmp_path, text=text))
     _, runs = _runs(sweep)
     rows, groups, singles = _batched_rows(runs)  # the per-vehicle kernel with each vehicle's mocap feed

@@ -12,7 +12,7 @@ from quadsim.sweep import SweepTask, load_sweep, prepare, run_group, run_task
 from quadsim.sweep.montecarlo import FINAL_COLUMNS, Run, batch_key
 from quadsim.sweep.spec import fly_command
 
-from .conftest import write_sweep
+from .conftest import CF2_MASS_VARY, write_sweep
 
 #: The batch kernel and the single-run kernel order a few operations differently (see
 #: tests/test_batch.py BATCH_EQUALS_SINGLE); ``exact = true`` sweeps take the single-run path.
@@ -126,12 +126,7 @@ seed = 1
 n_runs = 3
 [set]
 "simulation.duration" = 1.0
-[[vary]]
-key = "vehicle.mass"
-distribution = "uniform"
-low = 0.026
-high = 0.030
-"""
+""" + CF2_MASS_VARY
     sweep = load_sweep(write_sweep(tmp_path, text=text))
     assert sweep.closed_loop
     rows = _task(sweep, range(3)).rows
