@@ -23,32 +23,11 @@ import tempfile
 import time
 from pathlib import Path
 
-SWEEP = """\
-base = "{base}"
-seed = 1
-n_runs = {runs}
-[set]
-"simulation.duration" = {duration}
-"initial.attitude" = [0.0, 0.0, 0.0]
-[[vary]]
-key = "vehicle.mass"
-distribution = "uniform"
-low = {m_lo}
-high = {m_hi}
-[[vary]]
-key = "initial.attitude[0]"
-distribution = "normal"
-mean = 0.0
-std = 0.1
-"""
-
-
 def _sweep_file(folder: Path, base: str, runs: int, duration: float) -> Path:
-    from quadsim.io.scenario import load_scenario
+    from quadsim.benchmark import sweep_text
 
-    m = load_scenario(base).vehicle.mass
     path = folder / "bench.toml"
-    path.write_text(SWEEP.format(base=base, runs=runs, duration=duration, m_lo=0.9 * m, m_hi=1.1 * m))
+    path.write_text(sweep_text(base, runs, duration))
     return path
 
 

@@ -130,6 +130,53 @@ def case_closed_loop(kind: str, n: int, steps: int, repeats: int, effects: bool 
     return _time(lambda: run_packed(arrays, setup.t_grid), repeats), f"{what}, {kernel}"
 
 
+#: A sweep of ``base``: mass ~ U(m_lo, m_hi) [kg], initial roll ~ N(0, 0.1) rad, a flight of ``duration``
+#: [s]; ``exact`` true sends every run through the single path (the closed-loop sweep case and
+#: ``scripts/bench_sweep.py``).
+SWEEP = """\
+base = "{base}"
+seed = 1
+n_runs = {runs}
+exact = {exact}
+[set]
+"simulation.duration" = {duration}
+"initial.attitude" = [0.0, 0.0, 0.0]
+[[vary]]
+key = "vehicle.mass"
+distribution = "uniform"
+low = {m_lo}
+high = {m_hi}
+[[vary]]
+key = "initial.attitude[0]"
+distribution = "normal"
+mean = 0.0
+std = 0.1
+"""
+
+
+def sweep_text(base: str, runs: int, duration: float, exact: bool = False) -> str:
+    """:data:`SWEEP` for ``base`` with the mass drawn within 10 % of the base vehicle's."""
+    from quadsim.io.scenario import load_scenario
+
+    m = load_scenario(base).vehicle.mass
+    return SWEEP.format(base=base, runs=runs, duration=duration, m_lo=0.9 * m, m_hi=1.1 * m,
+                        exact=str(exact).lower())
+
+
+def case_sweep_closed_loop(n: int, steps: int, repeats: int, exact: bool = False) -> tuple[float, str]:
+    """One sweep task of ``n`` closed-loop runs (:func:`quadsim.sweep.run_task`, one thread):
+    the logged batch, or with ``exact`` every run through the single path."""
+    from quadsim.sweep import SweepTask, load_sweep, run_task
+
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "sweep.toml"
+        path.write_text(sweep_text("figure8-geometric", n, steps * 1e-3, exact))
+        task = SweepTask(task_id=0, sweep=load_sweep(path), run_ids=range(n), numba_threads=1)
+        seconds = _time(lambda: run_task(task), repeats)
+    what = "every run through quadsim.simulate (exact = true)" if exact else "closed-loop runs on the logged batch"
+    return seconds, f"figure8-geometric sweep task (mass, initial roll drawn; rows with every metric), {what}"
+
+
 def _circle_scenario(duration: float):
     import quadsim
     from quadsim.io.scenario import builtin_text
@@ -249,6 +296,8 @@ CASES = {
     "closed_loop_pid_per_vehicle": lambda n, s, r: case_closed_loop("pid", n, s, r, per_vehicle=True),
     "closed_loop_geometric_per_vehicle": lambda n, s, r: case_closed_loop("geometric", n, s, r, per_vehicle=True),
     "closed_loop_pid_effects": lambda n, s, r: case_closed_loop("pid", n, s, r, effects=True),
+    "sweep_closed_loop_single": lambda n, s, r: case_sweep_closed_loop(n, s, r, exact=True),
+    "sweep_closed_loop": case_sweep_closed_loop,
 }
 
 
@@ -365,6 +414,8 @@ def run(quick: bool = False, progress=None) -> list[Row]:
         ("closed_loop_geometric", 1, 20_000 if quick else 200_000),
         ("closed_loop_geometric_per_vehicle", big, 20 if quick else 100),
         ("closed_loop_geometric", big, 20 if quick else 100),
+        ("sweep_closed_loop_single", 20 if quick else 100, 2_000 if quick else 10_000),
+        ("sweep_closed_loop", 20 if quick else 100, 2_000 if quick else 10_000),
     ]
     plan += gym_plan(quick)
     rows = []
@@ -405,6 +456,9 @@ def format_table(rows: list[Row]) -> str:
         base = next((b for b in rows if b.case == f"{r.case}_per_vehicle" and b.n_vehicles == r.n_vehicles), None)
         if base is not None and base.seconds == base.seconds and r.seconds == r.seconds:
             ratio = f"{base.seconds / r.seconds:.2f}x one vehicle per thread; "
+        single = next((b for b in rows if b.case == f"{r.case}_single" and b.n_vehicles == r.n_vehicles), None)
+        if single is not None and single.seconds == single.seconds and r.seconds == r.seconds:
+            ratio = f"{single.seconds / r.seconds:.2f}x the single path; "
         if r.case == "closed_loop_pid_effects" and r.n_vehicles in plain:
             ratio = f"{r.vehicle_steps_per_s / plain[r.n_vehicles]:.2f}x the plain PID batch at this N; "
         if r.case.startswith("gym_vector") and r.n_vehicles in crazyflow:

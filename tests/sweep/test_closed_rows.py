@@ -22,9 +22,9 @@ def _head(base: str, seed: int, n_runs: int, duration: float) -> str:
     return f'base = "{base}"\nseed = {seed}\nn_runs = {n_runs}\n[set]\n"simulation.duration" = {duration}\n'
 
 
-MIXED = _head("step-pid", 3, 6, 1.5) + """"wind.velocity" = [0.0, 0.0, 0.0]
+MIXED = _head("step-pid", 3, 6, 1.5) + """"initial.attitude" = [0.0, 0.0, 0.0]
+"wind.velocity" = [0.0, 0.0, 0.0]
 "controller.pid.kp_pos" = [1.9, 1.9, 1.9]
-"initial.attitude" = [0.0, 0.0, 0.0]
 [[vary]]
 key = "controller.pid.kp_pos[0]"
 distribution = "uniform"

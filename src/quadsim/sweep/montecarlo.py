@@ -202,9 +202,11 @@ def closed_groups(runs: Sequence[Run], singles: list[Run]) -> list[list[tuple[Ru
 def _run_closed_batch(members: list[tuple[Run, Any]]) -> dict[int, dict[str, Any]]:
     from quadsim.sim.closed_batch import fly_closed_logged
 
-    with np.errstate(all="ignore"):
-        results = list(zip(members, fly_closed_logged([setup for _, setup in members])))
-    return {run.run_id: _result_row(run, result) for (run, _), result in results}
+    rows = {}
+    with np.errstate(all="ignore"):  # one result at a time: its row is kept, the result is not
+        for (run, _), result in zip(members, fly_closed_logged([setup for _, setup in members])):
+            rows[run.run_id] = _result_row(run, result)
+    return rows
 
 
 def _run_single(run: Run) -> dict[str, Any]:
