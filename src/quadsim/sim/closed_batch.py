@@ -15,6 +15,11 @@ batch keeps the final state and the tracking figures of each vehicle (RMS and ma
 max tilt) computed from its log, which lives only while that vehicle flies: memory per vehicle
 is its inputs and outputs, not its trajectory.
 
+:func:`fly_closed_logged` (the sweeps' closed-loop batch) keeps every vehicle's whole log instead,
+in its rows of a stacked buffer (:func:`stacked_logs`, :func:`log_bytes` per vehicle), and makes
+each vehicle's :class:`~quadsim.sim.result.SimResult` with the single run's own code
+(:func:`quadsim.sim.fly.closed_result`), so every metric, event and status is the single run's.
+
 A vehicle that completes its run but leaves the envelope of a single run (:func:`quadsim.sim.fly.envelope_reason`:
 position error above ``ENVELOPE_ERROR_MIN + ENVELOPE_EXTENT_FACTOR`` x the reference's extent) ends
 ``DIVERGED`` here too, so a batch row has the status its single run has.
