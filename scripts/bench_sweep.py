@@ -1,7 +1,7 @@
 """Sweep throughput: runs per second against the worker count, processes against threads.
 
     .venv/bin/python scripts/bench_sweep.py [--runs 4000] [--duration 2.0] [--base p000-hover]
-                                            [--workers 1,2] [--runs-per-task N] [--json FILE]
+                                            [--workers 1,2] [--runs-per-task N] [--exact] [--json FILE]
 
 The same sweep (mass ~ U(0.55, 0.75) kg, roll ~ N(0, 0.1) rad, a 2 s flight of the base) runs
 in a fresh output folder for each configuration: in-process without Dask (``run_task`` over
@@ -9,7 +9,8 @@ all runs in this process: the floor of the per-run cost), a local cluster of 1, 
 processes, and a threads-only local cluster (``LocalCluster(processes=False)``, one process,
 N threads). ``runs/s`` counts from the first task submitted to the last part written (the
 sweep itself); ``wall`` adds cluster start, the summary and the figures. A closed-loop base
-(``--base step-pid``, once ``quadsim.simulate`` flies it) measures the closed-loop sweep.
+(``--base figure8-geometric``) measures the closed-loop sweep: on the logged batch, or with
+``--exact`` every run through ``quadsim.simulate``.
 """
 
 from __future__ import annotations
@@ -23,11 +24,11 @@ import tempfile
 import time
 from pathlib import Path
 
-def _sweep_file(folder: Path, base: str, runs: int, duration: float) -> Path:
+def _sweep_file(folder: Path, base: str, runs: int, duration: float, exact: bool = False) -> Path:
     from quadsim.benchmark import sweep_text
 
     path = folder / "bench.toml"
-    path.write_text(sweep_text(base, runs, duration))
+    path.write_text(sweep_text(base, runs, duration, exact))
     return path
 
 
@@ -84,6 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--base", default="p000-hover", help="base scenario (path or built-in name)")
     p.add_argument("--workers", default="1,2", help="comma-separated worker counts")
     p.add_argument("--runs-per-task", type=int, default=None)
+    p.add_argument("--exact", action="store_true", help="exact = true: every run through quadsim.simulate")
     p.add_argument("--json", metavar="FILE")
     args = p.parse_args(argv)
     from quadsim.sweep import load_sweep
@@ -91,7 +93,7 @@ def main(argv: list[str] | None = None) -> int:
     counts = [int(w) for w in args.workers.split(",")]
     with tempfile.TemporaryDirectory(prefix="bench-sweep-") as tmp:
         folder = Path(tmp)
-        sweep = load_sweep(_sweep_file(folder, args.base, args.runs, args.duration))
+        sweep = load_sweep(_sweep_file(folder, args.base, args.runs, args.duration, args.exact))
         rows = [_in_process(sweep)]
         print(f"[bench] in-process: {rows[-1]['sweep_s']:.2f} s", file=sys.stderr)
         for w in counts:
@@ -99,7 +101,8 @@ def main(argv: list[str] | None = None) -> int:
             print(f"[bench] {rows[-1]['config']}: {rows[-1]['sweep_s']:.2f} s", file=sys.stderr)
         rows.append(_on_cluster(sweep, folder, "threads", max(counts), args.runs_per_task))
         print(f"[bench] {rows[-1]['config']}: {rows[-1]['sweep_s']:.2f} s", file=sys.stderr)
-    print(f"{args.runs} runs of {args.base}, {args.duration:g} s flights, on {os.cpu_count()} cores")
+    print(f"{args.runs} runs of {args.base}, {args.duration:g} s flights{', exact' if args.exact else ''}, "
+          f"on {os.cpu_count()} cores")
     print(format_table(rows))
     if args.json:
         Path(args.json).write_text(json.dumps(rows, indent=2) + "\n")
