@@ -170,11 +170,21 @@ def test_runs_are_grouped_by_structure_and_logs_are_bounded(tmp_path, monkeypatc
     assert all(_same(rows[r.run_id], _run_single(r)) for r in runs[::3])
 
 
-def test_mocap_fed_and_exact_runs(tmp_path):
-    text = _head("mocap-geometric", 0, 3, 1.2) + CF2_MASS_VARY
-    sweep = load_sweep(write_sweep(tmp_path, text=text))
+#: An initial north offset [m] drawn per run.
+NORTH_VARY = """[[vary]]
+key = "initial.position[0]"
+distribution = "uniform"
+low = -0.2
+high = 0.2
+"""
+
+
+@pytest.mark.parametrize("base, vary", [("mocap-geometric", CF2_MASS_VARY), ("motors-geometric", NORTH_VARY)],
+                         ids=["mocap-feed", "motor-states"])
+def test_per_vehicle_kernels_and_exact_runs(tmp_path, base, vary):
+    sweep = load_sweep(write_sweep(tmp_path, text=_head(base, 0, 3, 1.2) + vary))
     _, runs = _runs(sweep)
-    rows, groups, singles = _batched_rows(runs)  # the per-vehicle kernel with each vehicle's mocap feed
+    rows, groups, singles = _batched_rows(runs)  # one vehicle per thread: its mocap feed, or motor states
     assert not singles and len(groups) == 1
     assert all(_same(rows[r.run_id], _run_single(r)) for r in runs)
     assert all(_same(a, b) for a, b in zip(run_group(runs, exact=True), (rows[r.run_id] for r in runs)))
