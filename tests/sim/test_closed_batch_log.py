@@ -17,7 +17,6 @@ def _assert_log_is_single_rows(batch, scenarios, every):
         rows = single.data[::every]
         np.testing.assert_array_equal(batch.log[: len(rows), j], rows)  # the same arithmetic: to the bit
         assert np.isnan(batch.log[len(rows):, j]).all()  # nothing after the vehicle's last valid row
-    np.testing.assert_array_equal(batch.log_t, scenarios[0].simulation.duration * 0 + batch.log_t)
 
 
 @pytest.mark.parametrize("base, every", [("figure8-pid", 7), ("tilt60-geometric", 50), ("step-lqr", 1)])
@@ -36,8 +35,9 @@ def test_vectorised_batch_log_rows_are_the_single_runs_rows(base, every):
 
 @pytest.mark.parametrize("base", ["mocap-geometric", "motors-geometric"])
 def test_per_vehicle_batch_log_rows_are_the_single_runs_rows(base):
-    # GIVEN vehicles with a motion-capture feed or motor dynamics (one vehicle per thread, its own kernel)
-    scenarios = [quadsim.load_scenario(base, ["simulation.duration=0.4", f"initial.position=[{0.1 * j}, 0.0, -1.0]"])
+    # GIVEN vehicles with a motion-capture feed or motor dynamics (one vehicle per thread, its own kernel),
+    # past the reference's step at 1 s (kept row 999 is the last before it)
+    scenarios = [quadsim.load_scenario(base, ["simulation.duration=1.2", f"initial.position=[{0.1 * j}, 0.0, -1.0]"])
                  for j in range(3)]
     batch = simulate_closed_batch(scenarios, log_every=9)
     _assert_log_is_single_rows(batch, scenarios, 9)
