@@ -21,18 +21,19 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
 
 from quadsim.model.dynamics import effects_rhs, effects_work
 from quadsim.model.effects import Effects
-from quadsim.model.frames import body_vectors, quaternions, world_vectors
+from quadsim.model.frames import Frame, body_vectors, quaternions, world_vectors
 from quadsim.model.params import PV_G
 from quadsim.model.plant import Command, effects_plant_inputs
-from quadsim.model.rotation import eulers_from_quats, perturb_quat, rotation_matrix_from_euler
+from quadsim.model.rotation import eulers_from_quats, perturb_quat, quats_from_eulers, rotation_matrix_from_euler
 from quadsim.model.state import EULER, P_W, Q_WB, V_B, AttitudeModel, w_b_slice
 from quadsim.sim.result import SensorTable
-from quadsim.sim.setup import IMU_STREAM, MOCAP_STREAM, MocapSetup, Setup
+from quadsim.sim.setup import IMU_STREAM, MOCAP_STREAM, ImuSetup, MocapSetup, Setup
 
 IMU_COLUMNS = ("t", "acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z")
 IMU_UNITS = {"t": "s", "acc_x": "m/s^2", "acc_y": "m/s^2", "acc_z": "m/s^2", "gyro_x": "rad/s", "gyro_y": "rad/s",
@@ -42,36 +43,103 @@ MOCAP_UNITS = {"t": "s", "x": "m", "y": "m", "z": "m", "qw": "1", "qx": "1", "qy
                "pitch": "rad", "yaw": "rad"}
 
 
+def sample_every(rate_hz: float, dt: float) -> int:
+    """Physics steps of ``dt`` [s] between two samples of a sensor at ``rate_hz`` [Hz]: samples
+    are taken at the grid rows 0, every, 2 every, ..."""
+    return int(round(1.0 / (rate_hz * dt)))
+
+
 def _rows(n_rows: int, rate_hz: float, dt: float) -> np.ndarray:
-    every = int(round(1.0 / (rate_hz * dt)))
-    return np.arange(0, n_rows, every)
+    return np.arange(0, n_rows, sample_every(rate_hz, dt))
+
+
+def specific_force(model: AttitudeModel, t: float, x: np.ndarray, command: Command, plant, work, g: float,
+                   r_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free specific force (3,) [m/s^2] at the mounting point ``r_B`` [m] and body rates (3,)
+    [rad/s], body FRD, of the state ``x`` at ``t`` [s] under ``command`` (module docstring).
+
+    ``plant``: the :class:`~quadsim.model.plant.EffectsPlant` (:func:`~quadsim.model.plant.effects_plant_inputs`),
+    ``work``: :func:`~quadsim.model.dynamics.effects_work` scratch, ``g`` [m/s^2].
+    """
+    x = np.ascontiguousarray(x)
+    xdot = np.empty_like(x)
+    effects_rhs(float(t), x, command, plant, work, xdot)
+    if model is AttitudeModel.QUATERNION:
+        q0, q1, q2, q3 = x[Q_WB]
+        R3 = np.array([2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3])
+    else:
+        R3 = rotation_matrix_from_euler(*x[EULER])[2]
+    w_sl = w_b_slice(model)
+    v, w = x[V_B], x[w_sl]
+    w_dot = xdot[w_sl]
+    a_B = xdot[V_B] + np.cross(w, v)
+    return a_B - g * R3 + np.cross(w_dot, r_B) + np.cross(w, np.cross(w, r_B)), w
 
 
 def imu_truth(model: AttitudeModel, t: np.ndarray, X: np.ndarray, rows: np.ndarray, params, effects: Effects,
               command_at: Callable[[int], tuple], r_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Noise-free specific force (n, 3) [m/s^2] and body rates (n, 3) [rad/s] at ``rows``, body FRD."""
+    """Noise-free specific force (n, 3) [m/s^2] and body rates (n, 3) [rad/s] at ``rows``, body FRD
+    (:func:`specific_force` of each row)."""
     plant = effects_plant_inputs(params, model, effects)
     work = effects_work(params.rotors.n)
-    w_sl = w_b_slice(model)
     g = params.pvec[PV_G]
     F = np.empty((len(rows), 3))
     W = np.empty((len(rows), 3))
     for j, i in enumerate(rows):
-        x = np.ascontiguousarray(X[i])
-        xdot = np.empty_like(x)
         times, values, kind = command_at(int(i))
-        effects_rhs(float(t[i]), x, Command(times, values, kind), plant, work, xdot)
-        if model is AttitudeModel.QUATERNION:
-            q0, q1, q2, q3 = x[Q_WB]
-            R3 = np.array([2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3])
-        else:
-            R3 = rotation_matrix_from_euler(*x[EULER])[2]
-        v, w = x[V_B], x[w_sl]
-        w_dot = xdot[w_sl]
-        a_B = xdot[V_B] + np.cross(w, v)
-        F[j] = a_B - g * R3 + np.cross(w_dot, r_B) + np.cross(w, np.cross(w, r_B))
-        W[j] = w
+        F[j], W[j] = specific_force(model, t[i], X[i], Command(times, values, kind), plant, work, g, r_B)
     return F, W
+
+
+class ImuNoise(NamedTuple):
+    """The noise of ``n`` IMU samples, sensor axes, (n, 3) each: biases (random walk) and white noise."""
+
+    accel_bias: np.ndarray  # [m/s^2]
+    gyro_bias: np.ndarray  # [rad/s]
+    accel_white: np.ndarray  # [m/s^2]
+    gyro_white: np.ndarray  # [rad/s]
+
+
+def imu_noise(rng: np.random.Generator, imu: ImuSetup, n: int,
+              bias: tuple[np.ndarray, np.ndarray] | None = None) -> ImuNoise:
+    """The noise of ``n`` IMU samples (module docstring), drawn from ``rng`` in this order:
+    accelerometer bias steps, gyro bias steps, accelerometer white noise, gyro white noise.
+
+    ``bias=None``: the walks start at the initial biases (the first sample has them; ``n - 1``
+    steps); else they go on from ``bias`` = (accelerometer, gyro) of the sample before (``n`` steps).
+    """
+    h = 1.0 / imu.rate_hz
+    k = n - 1 if bias is None else n
+    acc0, gyr0 = (imu.accel_bias, imu.gyro_bias) if bias is None else bias
+
+    def walk(b0: np.ndarray, sigma: float) -> np.ndarray:
+        steps = sigma * math.sqrt(h) * rng.standard_normal((k, 3))
+        return b0 + np.cumsum(np.vstack([np.zeros(3), steps]) if bias is None else steps, axis=0)
+
+    acc_bias = walk(acc0, imu.accel_bias_random_walk)
+    gyr_bias = walk(gyr0, imu.gyro_bias_random_walk)
+    acc_white = imu.accel_noise_density / math.sqrt(h) * rng.standard_normal((n, 3))
+    gyr_white = imu.gyro_noise_density / math.sqrt(h) * rng.standard_normal((n, 3))
+    return ImuNoise(acc_bias, gyr_bias, acc_white, gyr_white)
+
+
+def _in_sensor_axes(V: np.ndarray, R_BS: np.ndarray) -> np.ndarray:
+    # A one-row product goes through another BLAS routine than a matrix one and rounds differently:
+    # compute with two rows or more, so a row's numbers do not depend on how many rows come together.
+    if V.shape[0] == 1:
+        return (np.vstack([V, V]) @ R_BS)[:1]
+    return V @ R_BS
+
+
+def imu_readings(t: np.ndarray, F: np.ndarray, W: np.ndarray, imu: ImuSetup, noise: ImuNoise,
+                 frame: Frame) -> np.ndarray:
+    """IMU rows (n, 7) in :data:`IMU_COLUMNS` of the true specific force ``F`` and rates ``W``
+    (n, 3, body FRD) at times ``t`` [s]: rotated into the sensor axes, ``noise`` added, then
+    written in the body convention of ``frame``."""
+    # biases and noise live in the sensor axes; the output is in the scenario's body convention
+    acc = _in_sensor_axes(F, imu.R_BS) + noise.accel_bias + noise.accel_white
+    gyr = _in_sensor_axes(W, imu.R_BS) + noise.gyro_bias + noise.gyro_white
+    return np.column_stack([t, body_vectors(acc, frame), body_vectors(gyr, frame)])
 
 
 def mocap_noise(rng: np.random.Generator, mocap: MocapSetup, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -85,6 +153,23 @@ def mocap_noise(rng: np.random.Generator, mocap: MocapSetup, n: int) -> tuple[np
     return p, rv
 
 
+def mocap_readings(t: np.ndarray, X: np.ndarray, model: AttitudeModel, dp: np.ndarray, rv: np.ndarray,
+                   frame: Frame) -> np.ndarray:
+    """Motion-capture rows (n, 11) in :data:`MOCAP_COLUMNS` of the states ``X`` (n, nx) at times
+    ``t`` [s] with the noise ``dp`` [m], ``rv`` [rad] (:func:`mocap_noise`), in ``frame``."""
+    n = len(t)
+    p = X[:, P_W] + dp
+    if model is AttitudeModel.QUATERNION:
+        Q = np.ascontiguousarray(X[:, Q_WB])
+    else:
+        Q = quats_from_eulers(np.ascontiguousarray(X[:, EULER]))
+    Qm = np.empty_like(Q)
+    for j in range(n):
+        perturb_quat(Q[j], rv[j], float(np.linalg.norm(rv[j])), Qm[j])
+    Qo = quaternions(Qm, frame)
+    return np.column_stack([t, world_vectors(p, frame), Qo, eulers_from_quats(np.ascontiguousarray(Qo))])
+
+
 def sample_sensors(setup: Setup, t: np.ndarray, X: np.ndarray,
                    command_at: Callable[[int], tuple]) -> dict[str, SensorTable]:
     """The sensor tables of a run: ``{"imu": ..., "mocap": ...}`` (only those configured)."""
@@ -96,36 +181,14 @@ def sample_sensors(setup: Setup, t: np.ndarray, X: np.ndarray,
     if sn.imu is not None:
         imu = sn.imu
         rows = _rows(len(t), imu.rate_hz, dt)
-        h = 1.0 / imu.rate_hz
         F, W = imu_truth(model, t, X, rows, setup.plant, setup.effects, command_at, imu.r_B)
-        R_BS = imu.R_BS
-        rng = np.random.default_rng([sn.seed, IMU_STREAM])
-        n = len(rows)
-        acc_bias = imu.accel_bias + np.cumsum(
-            np.vstack([np.zeros(3), imu.accel_bias_random_walk * math.sqrt(h) * rng.standard_normal((n - 1, 3))]), axis=0)
-        gyr_bias = imu.gyro_bias + np.cumsum(
-            np.vstack([np.zeros(3), imu.gyro_bias_random_walk * math.sqrt(h) * rng.standard_normal((n - 1, 3))]), axis=0)
-        acc = F @ R_BS + acc_bias + imu.accel_noise_density / math.sqrt(h) * rng.standard_normal((n, 3))
-        gyr = W @ R_BS + gyr_bias + imu.gyro_noise_density / math.sqrt(h) * rng.standard_normal((n, 3))
-        # biases and noise live in the sensor axes; the output is in the scenario's body convention
-        data = np.column_stack([t[rows], body_vectors(acc, frame), body_vectors(gyr, frame)])
+        noise = imu_noise(np.random.default_rng([sn.seed, IMU_STREAM]), imu, len(rows))
+        data = imu_readings(t[rows], F, W, imu, noise, frame)
         out["imu"] = SensorTable(columns=IMU_COLUMNS, units=dict(IMU_UNITS), data=data)
     if sn.mocap is not None:
         mc = sn.mocap
         rows = _rows(len(t), mc.rate_hz, dt)
-        n = len(rows)
-        dp, rv = mocap_noise(np.random.default_rng([sn.seed, MOCAP_STREAM]), mc, n)
-        p = X[rows][:, P_W] + dp
-        if model is AttitudeModel.QUATERNION:
-            Q = np.ascontiguousarray(X[rows][:, Q_WB])
-        else:
-            from quadsim.model.rotation import quats_from_eulers
-
-            Q = quats_from_eulers(np.ascontiguousarray(X[rows][:, EULER]))
-        Qm = np.empty_like(Q)
-        for j in range(n):
-            perturb_quat(Q[j], rv[j], float(np.linalg.norm(rv[j])), Qm[j])
-        Qo = quaternions(Qm, frame)
-        data = np.column_stack([t[rows], world_vectors(p, frame), Qo, eulers_from_quats(np.ascontiguousarray(Qo))])
+        dp, rv = mocap_noise(np.random.default_rng([sn.seed, MOCAP_STREAM]), mc, len(rows))
+        data = mocap_readings(t[rows], X[rows], model, dp, rv, frame)
         out["mocap"] = SensorTable(columns=MOCAP_COLUMNS, units=dict(MOCAP_UNITS), data=data)
     return out
