@@ -141,13 +141,27 @@ class Scratch(NamedTuple):
     CMD: np.ndarray  # (N, 1, n_rot) held speed table (effects plant)
     PVW: np.ndarray  # (N, PV_SIZE) effects work: parameters at t
     RW: np.ndarray  # (N, 3, n_rot) effects work: per-rotor scratch
+    LX: np.ndarray  # (N, n_sub, nx) sub-step log (sensors): the state at the start of each physics step
+    LW: np.ndarray  # (N, n_sub, n_rot) sub-step log: the squared rotor speeds held over it; (N, 0, .): off
 
 
-def scratch(n: int, nx: int, n_rot: int, pv_size: int) -> Scratch:
-    """Fresh :class:`Scratch` for ``n`` vehicles."""
+def scratch(n: int, nx: int, n_rot: int, pv_size: int, log_steps: int = 0) -> Scratch:
+    """Fresh :class:`Scratch` for ``n`` vehicles, logging ``log_steps`` physics steps per call (0: no log)."""
     return Scratch(np.empty((n, nx)), np.empty((n, 4, nx)), np.empty((n, nx)),
                    np.empty((n, NX_QUAT)), np.zeros((n, NREF)), np.empty((n, 4)), np.empty((n, 2, 4)),
-                   np.empty((n, 3)), np.zeros((n, 1, n_rot)), np.empty((n, pv_size)), np.empty((n, 3, n_rot)))
+                   np.empty((n, 3)), np.zeros((n, 1, n_rot)), np.empty((n, pv_size)), np.empty((n, 3, n_rot)),
+                   np.zeros((n, log_steps, nx)), np.zeros((n, log_steps, n_rot)))
+
+
+@njit(cache=True, error_model="numpy")
+def log_substep(LX: np.ndarray, LW: np.ndarray, i: int, s: int, x: np.ndarray, w2: np.ndarray) -> None:
+    """Sub-step ``s`` of vehicle ``i`` into the log (:class:`Scratch` ``LX``, ``LW``) if it is on."""
+    if LX.shape[1] == 0:
+        return
+    for c in range(x.shape[0]):
+        LX[i, s, c] = x[c]
+    for c in range(w2.shape[0]):
+        LW[i, s, c] = w2[c]
 
 
 @njit(cache=True, error_model="numpy")
@@ -216,6 +230,7 @@ def vehicle_advance(plant_step):
             t = k * dt
             if closed and s % inner_every == 0:
                 inner_loop(mode, model, t, x, a, ctl, st.CS[i], sc.XM[i], sc.R[i], sc.WR[i], sc.Q[i], sc.ALPHA[i], w2)
+            log_substep(sc.LX, sc.LW, i, s, x, w2)
             h = (k + 1) * dt - t  # the step of the grid 0, dt, 2 dt, ... (quadsim.assemble.plant.time_grid)
             status = plant_step(ctx, stages, t, h, x, w2, xn)
             if status != _COMPLETED:
@@ -265,13 +280,13 @@ def plain_block(b: int, model: int, PV: np.ndarray, MIX: np.ndarray, k_F: np.nda
                 scheme: int, P_alloc: np.ndarray, w2_min: np.ndarray, w2_max: np.ndarray, mode: int, stages: int,
                 dt: float, n_sub: int, inner_every: int, A: np.ndarray, X: np.ndarray, STEP: np.ndarray,
                 CS: np.ndarray, W2: np.ndarray, STATUS: np.ndarray, XM: np.ndarray, R: np.ndarray, WR: np.ndarray,
-                Q: np.ndarray, ALPHA: np.ndarray) -> None:
+                Q: np.ndarray, ALPHA: np.ndarray, LX: np.ndarray, LW: np.ndarray) -> None:
     """One control period of block ``b`` (vehicles ``b BLOCK`` ..) of the papers' plant (module docstring).
 
     Arguments: the fields of :class:`StepPlants` (``PV``, ``MIX``, ``k_F``), of :class:`StepControl`
     (``gains`` and the :class:`~quadsim.control.allocation.AllocationInputs` fields), the step
     settings of :func:`step_plain`, the actions ``A``, the fields of :class:`StepState` (updated)
-    and the inner loops' scratch rows of :class:`Scratch`.
+    and the inner loops' scratch rows and the sub-step log of :class:`Scratch`.
     """
     n, nx = X.shape
     i0 = b * BLOCK
@@ -313,6 +328,8 @@ def plain_block(b: int, model: int, PV: np.ndarray, MIX: np.ndarray, k_F: np.nda
                 body_wrench(W2[i], MIX[i], wrench)
                 for c in range(4):
                     Wb[c, j] = wrench[c]
+            if alive[j]:
+                log_substep(LX, LW, i, s, x[:, j], W2[i])
         uniform = True  # one step length for the whole block (no resets in between): the scalar step
         for j in range(1, nb):
             uniform = uniform and H[j] == H[0]
@@ -339,7 +356,7 @@ def plain_block(b: int, model: int, PV: np.ndarray, MIX: np.ndarray, k_F: np.nda
 
 @njit(cache=True, error_model="numpy")
 def step_plain(model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub, inner_every,
-               A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA) -> None:
+               A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA, LX, LW) -> None:
     """One control period of every vehicle, the papers' plant, one block after the other.
 
     Flat arguments (a compiled call unpacks arrays far faster than named tuples of them): the
@@ -350,16 +367,16 @@ def step_plain(model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode
     """
     for b in range((X.shape[0] + BLOCK - 1) // BLOCK):
         plain_block(b, model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
-                    inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA)
+                    inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA, LX, LW)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
 def step_plain_batch(model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
-                     inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA) -> None:
+                     inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA, LX, LW) -> None:
     """:func:`step_plain` with the blocks in parallel (``prange``)."""
     for b in prange((X.shape[0] + BLOCK - 1) // BLOCK):
         plain_block(b, model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
-                    inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA)
+                    inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA, LX, LW)
 
 
 @njit(cache=True)

@@ -5,8 +5,14 @@ parameters, state and action) with one compiled call per step (:mod:`quadsim.sim
 vehicles in parallel); :class:`Simulator` is one vehicle. The plant is the one the setup
 enables: the papers' plant, or the plant with the optional effects (motor dynamics, drag, wind,
 faults, payload drops, ground contact) when ``setup.effects.on``; the physics step is the closed
-loop's own Runge-Kutta step under held rotor speeds. Sensors and the setup's reference are not
-used: the caller's loop decides what it measures and where it flies.
+loop's own Runge-Kutta step under held rotor speeds. The setup's reference is not used: the
+caller's loop decides where it flies.
+
+**Sensors**: with ``[sensors]`` in the setup, :attr:`BatchSimulator.sensors` /
+:attr:`Simulator.sensors` hold, after each step, the IMU and motion-capture samples that fell
+within that control period (:mod:`quadsim.sim.step_sensors`: the single run's sensor models,
+columns and units, NED/FRD, seeded per vehicle; ``reset(seed=...)``). The motion capture is read
+back only: the closed-loop action modes see the true state.
 
 **State** (:attr:`BatchSimulator.X`, columns :attr:`BatchSimulator.state_columns`), NED world,
 FRD body, SI: ``x, y, z`` = :math:`\\mathbf p_W` [m]; ``u, v, w`` = :math:`\\mathbf v_B` [m/s];
@@ -41,8 +47,9 @@ from quadsim.model.plant import rotor_inputs
 from quadsim.model.params import PV_SIZE, VehicleParams
 from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
-from quadsim.sim.result import column_names
+from quadsim.sim.result import SensorTable, column_names
 from quadsim.sim.setup import Setup
+from quadsim.sim.step_sensors import SensorReadout
 from quadsim.sim.step_kernels import (ActionMode, StepControl, StepPlants, StepState, reset_rows, scratch,
                                       step_effects, step_effects_batch, step_plain, step_plain_batch)
 
@@ -165,7 +172,8 @@ class BatchSimulator:
         self._fx = setup.effects.arrays()
         self._st = StepState(np.empty((self.n, nx)), np.zeros(self.n, dtype=np.int64), np.zeros((self.n, CS_SIZE)),
                              np.zeros((self.n, self.n_rotors)), np.zeros(self.n, dtype=np.int64))
-        self._sc = scratch(self.n, nx, self.n_rotors, PV_SIZE)
+        self._readout = SensorReadout(setup, self.n) if setup.sensors is not None else None
+        self._sc = scratch(self.n, nx, self.n_rotors, PV_SIZE, self.n_sub if self._readout is not None else 0)
         self._parallel = bool(parallel) and self.n >= PARALLEL_MIN_VEHICLES
         self._A = np.zeros((self.n, self.action_size))
         self._kernel, self._args = self._call()
@@ -182,7 +190,7 @@ class BatchSimulator:
         return (step_plain_batch if self._parallel else step_plain), (
             pl.model, pl.PV, pl.MIX, pl.k_F, ctl.gains, a.scheme, a.P, a.w2_min, a.w2_max, int(self.mode), self.stages,
             self.dt, self.n_sub, self.inner_every, self._A, st.X, st.STEP, st.CS, st.W2, st.STATUS, sc.XM, sc.R, sc.WR,
-            sc.Q, sc.ALPHA)
+            sc.Q, sc.ALPHA, sc.LX, sc.LW)
 
     def _stack(self, params: list[VehicleParams]) -> StepPlants:
         if len(params) != self.n:
@@ -211,11 +219,15 @@ class BatchSimulator:
         pl.p_B[i] = r.p_BRi_B
         pl.axis_B[i] = rotor_inputs(params).axis_B
 
-    def reset(self, state: np.ndarray | None = None, mask: np.ndarray | None = None) -> None:
+    def reset(self, state: np.ndarray | None = None, mask: np.ndarray | None = None,
+              seed: int | Sequence[int] | None = None) -> None:
         """Put the vehicles (all, or those where ``mask`` is true) at ``state`` at time 0.
 
         ``state`` (nx,) or (N, nx) in the layout of :attr:`state_columns` (default: the setup's
-        initial state); controller states are cleared, the held command set to zero.
+        initial state); controller states are cleared, the held command set to zero. ``seed``
+        (sensors only): an int ``s`` seeds vehicle i's noise streams with ``s + i`` (as Gymnasium
+        seeds the sub-environments of a vector env), a sequence of N ints vehicle i with
+        ``seed[i]``; None: the streams go on (at construction vehicle i has the scenario's seed + i).
         """
         st = self._st
         idx = np.arange(self.n) if mask is None else np.flatnonzero(mask)
@@ -225,11 +237,23 @@ class BatchSimulator:
         if x.ndim not in (1, 2) or (x.ndim == 2 and x.shape[0] != self.n):
             raise ValueError(f"state: shape {x.shape}; give (nx,) or ({self.n}, nx) for n = {self.n} vehicles")
         reset_rows(idx, np.ascontiguousarray(x.reshape(-1, x.shape[-1])), st.X, st.STEP, st.CS, st.W2, st.STATUS)
+        ro = self._readout
+        if ro is None:
+            return
+        if seed is not None:
+            seeds = np.asarray(seed, dtype=np.int64)
+            if seeds.ndim == 0:
+                seeds = seeds + np.arange(self.n)
+            if seeds.shape != (self.n,):
+                raise ValueError(f"seed: give an int or {self.n} ints (one per vehicle), got shape {seeds.shape}")
+            ro.seed(idx, seeds[idx])
+        ro.restart(idx)
+        ro.clear(idx)
 
     def step(self, action: np.ndarray) -> None:
         """Advance every running vehicle one control period under ``action`` (N, :attr:`action_size`)."""
         self._A[...] = action
-        self._kernel(*self._args)
+        self.advance()
 
     @property
     def action_buffer(self) -> np.ndarray:
@@ -239,7 +263,22 @@ class BatchSimulator:
 
     def advance(self) -> None:
         """Advance every running vehicle one control period under :attr:`action_buffer`."""
+        ro = self._readout
+        if ro is None:
+            self._kernel(*self._args)
+            return
+        st = self._st
+        k0, status0 = st.STEP.copy(), st.STATUS.copy()
         self._kernel(*self._args)
+        ro.collect(k0, status0, st.STEP, st.STATUS, self._sc.LX, self._sc.LW, self._plants, self._fx)
+
+    @property
+    def sensors(self) -> dict[str, SensorTable]:
+        """The sensor samples of the last step, one table per sensor (``"imu"``, ``"mocap"``; empty
+        without ``[sensors]``): a ``vehicle`` column (index), then the single run's columns
+        (:data:`~quadsim.sim.sensors.IMU_COLUMNS`, :data:`~quadsim.sim.sensors.MOCAP_COLUMNS`), NED/FRD;
+        rows by vehicle, then time (module docstring)."""
+        return {} if self._readout is None else self._readout.batch()
 
     @property
     def X(self) -> np.ndarray:
@@ -291,11 +330,21 @@ class Simulator:
         self.action_size = self.batch.action_size
 
     def reset(self, seed: int | None = None, state: np.ndarray | None = None) -> np.ndarray:
-        """Back to time 0 at ``state`` (default: the setup's initial state); returns the state."""
+        """Back to time 0 at ``state`` (default: the setup's initial state); returns the state.
+
+        ``seed`` also seeds the sensor noise (:mod:`quadsim.sim.step_sensors`): the scenario's seed
+        gives the single run's noise; None goes on with the streams."""
         if seed is not None:
             self.rng = np.random.default_rng(seed)
-        self.batch.reset(state)
+        self.batch.reset(state, seed=seed)
         return self.state
+
+    @property
+    def sensors(self) -> dict[str, SensorTable]:
+        """The sensor samples of the last step (``"imu"``, ``"mocap"``; empty without ``[sensors]``),
+        the single run's columns and units (:func:`quadsim.sim.sensors.sample_sensors`), NED/FRD."""
+        ro = self.batch._readout
+        return {} if ro is None else ro.vehicle(0)
 
     def step(self, action: np.ndarray) -> np.ndarray:
         """Advance one control period under ``action`` (:attr:`action_size`,); returns the state."""
