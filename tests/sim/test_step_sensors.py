@@ -142,3 +142,21 @@ def test_no_sensors_no_tables_and_bad_seed_names_the_key():
     batch = BatchSimulator(scenario_setup(_scenario("damped-spin", 0.1)), 2)
     with pytest.raises(ValueError, match="seed: give an int or 2 ints"):
         batch.reset(seed=[1, 2, 3])
+
+
+def test_noise_blocks_chain_the_bias_walk():
+    """A stream's samples come in blocks drawn as the single run draws its table; a later block's
+    bias walk starts one step after the last bias (no repeated value at the seam)."""
+    from quadsim.sim.sensors import imu_noise
+    from quadsim.sim.step_sensors import BlockStream, imu_draw
+
+    imu = scenario_setup(_scenario("damped-spin", 0.1)).sensors.imu
+    got = BlockStream(np.random.default_rng(4), 3, imu_draw(imu)).take(7)
+    rng = np.random.default_rng(4)
+    blocks = [imu_noise(rng, imu, 3)]
+    for _ in range(2):
+        blocks.append(imu_noise(rng, imu, 3, (blocks[-1].accel_bias[-1], blocks[-1].gyro_bias[-1])))
+    for k in range(4):
+        np.testing.assert_array_equal(got[k], np.concatenate([b[k] for b in blocks])[:7])
+    np.testing.assert_array_equal(got[0][0], imu.accel_bias)  # the walk starts at the initial bias
+    assert np.all(np.diff(got[0], axis=0) != 0)  # and steps at every sample, the seams included

@@ -33,7 +33,7 @@ from quadsim.model.plant import Command, EffectsPlant, Rotors, plant_arrays
 from quadsim.sim.result import SensorTable
 from quadsim.sim.sensors import (IMU_COLUMNS, IMU_UNITS, MOCAP_COLUMNS, MOCAP_UNITS, ImuNoise, imu_noise,
                                  imu_readings, mocap_noise, mocap_readings, sample_every, specific_force)
-from quadsim.sim.setup import IMU_STREAM, MOCAP_STREAM, Setup
+from quadsim.sim.setup import IMU_STREAM, MOCAP_STREAM, ImuSetup, MocapSetup, Setup
 
 _COMPLETED = int(RunStatus.COMPLETED)
 
@@ -67,6 +67,19 @@ class BlockStream:
         return tuple(np.concatenate(c) for c in zip(*parts)) if parts else ()
 
 
+def imu_draw(imu: ImuSetup) -> Callable:
+    """The :class:`BlockStream` draw of an IMU: :func:`~quadsim.sim.sensors.imu_noise`, a later
+    block's bias walk going on from the last biases of the block before."""
+    def draw(rng: np.random.Generator, n: int, before: tuple | None) -> tuple[np.ndarray, ...]:
+        return tuple(imu_noise(rng, imu, n, None if before is None else (before[0][-1], before[1][-1])))
+    return draw
+
+
+def mocap_draw(mocap: MocapSetup) -> Callable:
+    """The :class:`BlockStream` draw of a motion capture: :func:`~quadsim.sim.sensors.mocap_noise`."""
+    return lambda rng, n, before: mocap_noise(rng, mocap, n)
+
+
 class SensorReadout:
     """The sensor tables of N stepped vehicles of ``setup`` (module docstring); ``seed`` per vehicle."""
 
@@ -92,18 +105,14 @@ class SensorReadout:
 
     def seed(self, idx: np.ndarray, seeds: np.ndarray) -> None:
         """New noise streams for the vehicles ``idx``, vehicle ``idx[j]`` from seed ``seeds[j]``."""
-        imu = self.imu
         for i, s in zip(idx, seeds):
             st = {}
-            if imu is not None:
-                def draw_imu(rng, n, before):
-                    bias = None if before is None else (before[0][-1], before[1][-1])
-                    return tuple(imu_noise(rng, imu, n, bias))
-                st["imu"] = BlockStream(np.random.default_rng([int(s), IMU_STREAM]), self._block["imu"], draw_imu)
+            if self.imu is not None:
+                st["imu"] = BlockStream(np.random.default_rng([int(s), IMU_STREAM]), self._block["imu"],
+                                        imu_draw(self.imu))
             if self.mocap is not None:
-                mc = self.mocap
                 st["mocap"] = BlockStream(np.random.default_rng([int(s), MOCAP_STREAM]), self._block["mocap"],
-                                          lambda rng, n, before: mocap_noise(rng, mc, n))
+                                          mocap_draw(self.mocap))
             self.streams[i] = st
 
     def restart(self, idx: np.ndarray) -> None:
