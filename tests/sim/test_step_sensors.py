@@ -116,6 +116,13 @@ def test_batch_vehicles_get_their_own_streams_and_seeds_reproduce():
     batch.reset()  # no seed: the streams go on, a new episode's noise
     batch.step(np.tile(w, (3, 1)))
     assert not np.array_equal(batch.sensors["imu"].data[:, 2:], table.data[:, 2:])
+    fresh = BatchSimulator(setup, 2, action="rotor_speed", control_hz=100.0)  # never seeded: scenario seed + i
+    fresh.step(np.tile(w, (2, 1)))
+    single = Simulator(setup, action="rotor_speed", control_hz=100.0)
+    single.step(w)
+    got = fresh.sensors["mocap"]
+    np.testing.assert_array_equal(got.data[got["vehicle"] == 0, 1:], single.sensors["mocap"].data)
+    assert not np.array_equal(got.data[got["vehicle"] == 0, 2:], got.data[got["vehicle"] == 1, 2:])
 
 
 def test_readings_beyond_the_setups_duration_go_on_and_rest_reads_minus_g():
@@ -160,3 +167,18 @@ def test_noise_blocks_chain_the_bias_walk():
         np.testing.assert_array_equal(got[k], np.concatenate([b[k] for b in blocks])[:7])
     np.testing.assert_array_equal(got[0][0], imu.accel_bias)  # the walk starts at the initial bias
     assert np.all(np.diff(got[0], axis=0) != 0)  # and steps at every sample, the seams included
+
+
+@pytest.mark.filterwarnings("ignore::RuntimeWarning")  # the broken state overflows
+def test_a_vehicle_that_breaks_reads_its_last_row_then_nothing():
+    """As the single run of a run that diverged: the rows up to the last valid state, then none."""
+    setup = scenario_setup(_scenario("damped-spin", 0.1))
+    sim = Simulator(setup, action="rotor_speed", control_hz=100.0)
+    x = setup.x0.copy()
+    x[10:13] = [1e160, 0.0, 0.0]  # finite, but the first Runge-Kutta stage overflows
+    sim.reset(state=x)
+    sim.step(setup.command.values[0])
+    assert sim.status is quadsim.RunStatus.DIVERGED and sim.time == 0.0
+    assert sim.sensors["imu"].data[:, 0].tolist() == [0.0] and sim.sensors["mocap"].data[:, 0].tolist() == [0.0]
+    sim.step(setup.command.values[0])
+    assert len(sim.sensors["imu"].data) == 0 and len(sim.sensors["mocap"].data) == 0
