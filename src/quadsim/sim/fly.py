@@ -25,7 +25,7 @@ from quadsim._version import __version__
 from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN
 from quadsim.model.frames import Frame, world_vectors, yaw_angle
-from quadsim.model.inputs import rotor_speeds_at
+from quadsim.model.inputs import InputKind, rotor_speeds_at
 from quadsim.model.state import P_W, state_size
 from quadsim.sim.closedloop import run_setup_commands
 from quadsim.sim.columns import trajectory_table
@@ -35,7 +35,7 @@ from quadsim.sim.events import run_events
 from quadsim.sim.metrics import REF_COLUMNS, evaluate
 from quadsim.sim.openloop import simulate_open_loop
 from quadsim.sim.result import SimResult, column_names, column_units
-from quadsim.sim.sensors import sample_sensors
+from quadsim.sim.sensors import RowCommands, sample_sensors
 from quadsim.sim.setup import Setup
 from quadsim.traj import RefKind
 
@@ -100,8 +100,8 @@ def _fly(setup: Setup, progress: Callable[[float], None] | None, controller) -> 
             omega = np.ascontiguousarray(X[:, nb:])
         else:
             omega = rotor_speeds_at(setup.command, setup.plant.rotors.k_F, t)
-        cmd = (setup.command.times, setup.command.values, int(setup.command.kind))
-        return make_result(setup, status, reason, X, omega, wall, lambda i: cmd)
+        cmd = RowCommands(setup.command.times, setup.command.values[None], int(setup.command.kind))
+        return make_result(setup, status, reason, X, omega, wall, cmd)
     status, last, X, REF, OMEGA, SAT, WCMD = run_setup_commands(setup, setup.integrator, controller, progress)
     wall = time.perf_counter() - start
     k = last + 1
@@ -114,17 +114,16 @@ def _fly(setup: Setup, progress: Callable[[float], None] | None, controller) -> 
     elif status is RunStatus.COMPLETED:
         reason = envelope_reason(setup.t_grid[:k], X[:k, P_W], REF[:k, :3])
         status = RunStatus.DIVERGED if reason else status
-    zero = np.zeros(1)
     return make_result(setup, status, reason, X[:k], OMEGA[:k], wall,
-                       lambda i: (zero, np.ascontiguousarray(WCMD[i:i + 1]), 0), REF[:k])
+                       RowCommands(np.zeros(1), np.ascontiguousarray(WCMD[:k, None, :]), int(InputKind.ROTOR_SPEED)), REF[:k])
 
 
 def make_result(setup: Setup, status: RunStatus, reason: str, X: np.ndarray, omega: np.ndarray, wall: float,
-                command_at: Callable[[int], tuple], REF: np.ndarray | None = None) -> SimResult:
+                commands: RowCommands, REF: np.ndarray | None = None) -> SimResult:
     """The result of a run of ``setup`` from its states ``X`` (k, nx) and rotor speeds ``omega`` (k, N), NED.
 
-    ``command_at(i)`` gives the rotor command table in force at row ``i`` (for the IMU's
-    specific force); ``REF`` (k, 4) is the closed loop's reference (x, y, z [m], yaw [rad], NED).
+    ``commands`` are the rotor commands in force at the rows (for the IMU's specific force);
+    ``REF`` (k, 4) is the closed loop's reference (x, y, z [m], yaw [rad], NED).
     """
     k = X.shape[0]
     t = setup.t_grid[:k]
@@ -139,7 +138,7 @@ def make_result(setup: Setup, status: RunStatus, reason: str, X: np.ndarray, ome
     if setup.effects.on:
         extra["events"] = run_events(setup.events, t, X, setup.model)
     if setup.sensors is not None:
-        extra["sensors"] = sample_sensors(setup, t, X, command_at)
+        extra["sensors"] = sample_sensors(setup, t, X, commands)
     result = SimResult(
         data=table, columns=columns, units=units, status=status, reason=reason, frame=setup.frame.value,
         attitude_model=setup.model.name.lower(), integrator=setup.integrator, dt=setup.dt, duration=setup.duration,

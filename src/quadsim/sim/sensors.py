@@ -20,18 +20,18 @@ rotation vector (per-axis standard deviation), at its own rate.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from quadsim.model.dynamics import effects_rhs, effects_work
 from quadsim.model.effects import Effects
 from quadsim.model.frames import Frame, body_vectors, quaternions, world_vectors
 from quadsim.model.params import PV_G
 from quadsim.model.plant import Command, effects_plant_inputs
-from quadsim.model.rotation import eulers_from_quats, perturb_quat, quats_from_eulers, rotation_matrix_from_euler
-from quadsim.model.state import EULER, P_W, Q_WB, V_B, AttitudeModel, w_b_slice
+from quadsim.model.rotation import eulers_from_quats, perturb_quat, quats_from_eulers, rot_from_euler
+from quadsim.model.state import EULER, I_Q, I_V, I_W_EULER, I_W_QUAT, P_W, Q_WB, QUAT_CODE, AttitudeModel
 from quadsim.sim.result import SensorTable
 from quadsim.sim.setup import IMU_STREAM, MOCAP_STREAM, ImuSetup, MocapSetup, Setup
 
@@ -53,42 +53,81 @@ def _rows(n_rows: int, rate_hz: float, dt: float) -> np.ndarray:
     return np.arange(0, n_rows, sample_every(rate_hz, dt))
 
 
-def specific_force(model: AttitudeModel, t: float, x: np.ndarray, command: Command, plant, work, g: float,
-                   r_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Noise-free specific force (3,) [m/s^2] at the mounting point ``r_B`` [m] and body rates (3,)
-    [rad/s], body FRD, of the state ``x`` at ``t`` [s] under ``command`` (module docstring).
+class RowCommands(NamedTuple):
+    """The rotor command in force at trajectory rows: one table for all rows (open loop, ``values``
+    (1, K, N)) or one held row per row (closed loop, stepper: ``values`` (k, 1, N), ``times`` (1,))."""
+
+    times: np.ndarray  # (K,) [s]
+    values: np.ndarray  # (1, K, N) or (k, 1, N): rotor speeds [rad/s] or thrusts [N]
+    kind: int  # quadsim.model.inputs.InputKind code
+
+    def at(self, rows: np.ndarray) -> RowCommands:
+        """The commands of ``rows`` (the shared table stays as it is)."""
+        return self if self.values.shape[0] == 1 else self._replace(values=np.ascontiguousarray(self.values[rows]))
+
+
+@njit(cache=True, error_model="numpy")
+def _cross(a, b, k: int) -> float:
+    # component k of a x b, NumPy's formula (numpy.cross)
+    if k == 0:
+        return a[1] * b[2] - a[2] * b[1]
+    if k == 1:
+        return a[2] * b[0] - a[0] * b[2]
+    return a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _specific_force_rows(model: int, T: np.ndarray, X: np.ndarray, times: np.ndarray, values: np.ndarray, kind: int,
+                         plant, work, g: float, r_B: np.ndarray, F: np.ndarray, W: np.ndarray) -> None:
+    xdot = np.empty(X.shape[1])
+    R = np.empty((3, 3))
+    wr = np.empty(3)
+    a_B = np.empty(3)
+    ws = I_W_QUAT if model == QUAT_CODE else I_W_EULER
+    for j in range(T.shape[0]):
+        x = X[j]
+        effects_rhs(T[j], x, Command(times, values[min(j, values.shape[0] - 1)], kind), plant, work, xdot)
+        if model == QUAT_CODE:
+            q0, q1, q2, q3 = x[I_Q], x[I_Q + 1], x[I_Q + 2], x[I_Q + 3]
+            R[2, 0] = 2 * (q1 * q3 - q0 * q2)
+            R[2, 1] = 2 * (q2 * q3 + q0 * q1)
+            R[2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+        else:
+            rot_from_euler(x[EULER], R)
+        w = x[ws:ws + 3]
+        w_dot = xdot[ws:ws + 3]
+        for k in range(3):
+            a_B[k] = xdot[I_V + k] + _cross(w, x[I_V:I_V + 3], k)
+            wr[k] = _cross(w, r_B, k)
+        for k in range(3):
+            F[j, k] = a_B[k] - g * R[2, k] + _cross(w_dot, r_B, k) + _cross(w, wr, k)
+            W[j, k] = w[k]
+
+
+def specific_force_rows(model: AttitudeModel, T: np.ndarray, X: np.ndarray, commands: RowCommands, plant,
+                        g: float, r_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free specific force (k, 3) [m/s^2] at the mounting point ``r_B`` [m] and body rates
+    (k, 3) [rad/s], body FRD, of the states ``X`` (k, nx) at times ``T`` [s] under ``commands``
+    (their rows; module docstring), compiled.
 
     ``plant``: the :class:`~quadsim.model.plant.EffectsPlant` (:func:`~quadsim.model.plant.effects_plant_inputs`),
-    ``work``: :func:`~quadsim.model.dynamics.effects_work` scratch, ``g`` [m/s^2].
+    ``g`` [m/s^2]. The stepper's read-back (:mod:`quadsim.sim.step_sensors`) and the single run's
+    table (:func:`imu_truth`) both come here.
     """
-    x = np.ascontiguousarray(x)
-    xdot = np.empty_like(x)
-    effects_rhs(float(t), x, command, plant, work, xdot)
-    if model is AttitudeModel.QUATERNION:
-        q0, q1, q2, q3 = x[Q_WB]
-        R3 = np.array([2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3])
-    else:
-        R3 = rotation_matrix_from_euler(*x[EULER])[2]
-    w_sl = w_b_slice(model)
-    v, w = x[V_B], x[w_sl]
-    w_dot = xdot[w_sl]
-    a_B = xdot[V_B] + np.cross(w, v)
-    return a_B - g * R3 + np.cross(w_dot, r_B) + np.cross(w, np.cross(w, r_B)), w
+    F = np.empty((len(T), 3))
+    W = np.empty((len(T), 3))
+    _specific_force_rows(int(model), np.ascontiguousarray(T, dtype=float), np.ascontiguousarray(X),
+                         commands.times, commands.values, int(commands.kind), plant,
+                         effects_work(plant.rotors.k_F.shape[0]), float(g), np.ascontiguousarray(r_B, dtype=float), F, W)
+    return F, W
 
 
 def imu_truth(model: AttitudeModel, t: np.ndarray, X: np.ndarray, rows: np.ndarray, params, effects: Effects,
-              command_at: Callable[[int], tuple], r_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+              commands: RowCommands, r_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Noise-free specific force (n, 3) [m/s^2] and body rates (n, 3) [rad/s] at ``rows``, body FRD
-    (:func:`specific_force` of each row)."""
+    (:func:`specific_force_rows` with ``params`` flown with ``effects``)."""
     plant = effects_plant_inputs(params, model, effects)
-    work = effects_work(params.rotors.n)
-    g = params.pvec[PV_G]
-    F = np.empty((len(rows), 3))
-    W = np.empty((len(rows), 3))
-    for j, i in enumerate(rows):
-        times, values, kind = command_at(int(i))
-        F[j], W[j] = specific_force(model, t[i], X[i], Command(times, values, kind), plant, work, g, r_B)
-    return F, W
+    return specific_force_rows(model, t[rows], X[rows], commands.at(rows), plant, params.pvec[PV_G], r_B)
 
 
 class ImuNoise(NamedTuple):
@@ -170,9 +209,9 @@ def mocap_readings(t: np.ndarray, X: np.ndarray, model: AttitudeModel, dp: np.nd
     return np.column_stack([t, world_vectors(p, frame), Qo, eulers_from_quats(np.ascontiguousarray(Qo))])
 
 
-def sample_sensors(setup: Setup, t: np.ndarray, X: np.ndarray,
-                   command_at: Callable[[int], tuple]) -> dict[str, SensorTable]:
-    """The sensor tables of a run: ``{"imu": ..., "mocap": ...}`` (only those configured)."""
+def sample_sensors(setup: Setup, t: np.ndarray, X: np.ndarray, commands: RowCommands) -> dict[str, SensorTable]:
+    """The sensor tables of a run: ``{"imu": ..., "mocap": ...}`` (only those configured);
+    ``commands`` in force at the rows of ``X``."""
     sn = setup.sensors
     out: dict[str, SensorTable] = {}
     if sn is None or len(t) == 0:
@@ -181,7 +220,7 @@ def sample_sensors(setup: Setup, t: np.ndarray, X: np.ndarray,
     if sn.imu is not None:
         imu = sn.imu
         rows = _rows(len(t), imu.rate_hz, dt)
-        F, W = imu_truth(model, t, X, rows, setup.plant, setup.effects, command_at, imu.r_B)
+        F, W = imu_truth(model, t, X, rows, setup.plant, setup.effects, commands, imu.r_B)
         noise = imu_noise(np.random.default_rng([sn.seed, IMU_STREAM]), imu, len(rows))
         data = imu_readings(t[rows], F, W, imu, noise, frame)
         out["imu"] = SensorTable(columns=IMU_COLUMNS, units=dict(IMU_UNITS), data=data)

@@ -5,7 +5,7 @@ start and the squared rotor speeds held over it, :class:`~quadsim.sim.step_kerne
 ``LX``/``LW``), and :class:`SensorReadout` turns the logged rows that fall on a sensor's sample
 grid (rows 0, every, 2 every, ... since the vehicle's reset, every = :func:`~quadsim.sim.sensors.sample_every`)
 into readings with the single run's functions (:mod:`quadsim.sim.sensors`:
-:func:`~quadsim.sim.sensors.specific_force`, :func:`~quadsim.sim.sensors.imu_readings`,
+:func:`~quadsim.sim.sensors.specific_force_rows`, :func:`~quadsim.sim.sensors.imu_readings`,
 :func:`~quadsim.sim.sensors.mocap_readings`; docs/physics.md, "Sensors"). Readings are NED/FRD,
 as the simulator's state, in the single run's columns and units.
 
@@ -28,11 +28,11 @@ from quadsim.integrate.status import RunStatus
 from quadsim.model.frames import Frame
 from quadsim.model.inputs import InputKind
 from quadsim.model.params import PV_G
-from quadsim.model.dynamics import effects_work
-from quadsim.model.plant import Command, EffectsPlant, Rotors, plant_arrays
+from quadsim.model.plant import EffectsPlant, Rotors, plant_arrays
 from quadsim.sim.result import SensorTable
-from quadsim.sim.sensors import (IMU_COLUMNS, IMU_UNITS, MOCAP_COLUMNS, MOCAP_UNITS, ImuNoise, imu_noise,
-                                 imu_readings, mocap_noise, mocap_readings, sample_every, specific_force)
+from quadsim.sim.sensors import (IMU_COLUMNS, IMU_UNITS, MOCAP_COLUMNS, MOCAP_UNITS, ImuNoise, RowCommands,
+                                 imu_noise, imu_readings, mocap_noise, mocap_readings, sample_every,
+                                 specific_force_rows)
 from quadsim.sim.setup import IMU_STREAM, MOCAP_STREAM, ImuSetup, MocapSetup, Setup
 
 _COMPLETED = int(RunStatus.COMPLETED)
@@ -159,15 +159,9 @@ class SensorReadout:
         model = self.setup.model
         plant = EffectsPlant(plant_arrays(model, plants.PV[i].reshape((plants.PV.shape[1], 1)), plants.MIX[i]),
                              Rotors(plants.k_F[i], plants.spin[i], plants.E[i], plants.p_B[i], plants.axis_B[i]), fx)
-        work = effects_work(W2.shape[1])
-        g = float(plants.PV[i, PV_G])
-        F = np.empty((len(t), 3))
-        W = np.empty((len(t), 3))
-        zero = np.zeros(1)
-        for j in range(len(t)):
-            speeds = np.sqrt(W2[j]).reshape(1, -1)  # the held speeds (quadsim.sim.closedloop.effects_held_step)
-            F[j], W[j] = specific_force(model, t[j], X[j], Command(zero, speeds, int(InputKind.ROTOR_SPEED)), plant,
-                                        work, g, self.imu.r_B)
+        # the held speeds, as the effects plant steps them (quadsim.sim.closedloop.effects_held_step)
+        speeds = RowCommands(np.zeros(1), np.sqrt(W2)[:, None, :], int(InputKind.ROTOR_SPEED))
+        F, W = specific_force_rows(model, t, X, speeds, plant, float(plants.PV[i, PV_G]), self.imu.r_B)
         return imu_readings(t, F, W, self.imu, noise, Frame.NED)
 
     def vehicle(self, i: int) -> dict[str, SensorTable]:
