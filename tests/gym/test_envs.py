@@ -9,6 +9,7 @@ from gymnasium.utils.env_checker import check_env
 
 import quadsim.gym  # noqa: F401  (registers the environments)
 from quadsim.gym import TASK_IDS
+from quadsim.gym.core import DEFAULT_BASE
 from quadsim.sim.stepper import ACTION_NAMES, PARALLEL_MIN_VEHICLES
 
 
@@ -116,3 +117,45 @@ def test_start_states_equal_uniform_draws_to_the_bit(thrown):
     initial_states(P + P_T0, V + V_T0, E, W, want)
     np.testing.assert_array_equal(got, want)
     assert np.abs(got[:, 10:13]).max() > 0.1
+
+
+IMU_BASE = {**DEFAULT_BASE, "seed": 2,
+            "sensors": {"imu": {"rate_hz": 500.0, "accel_noise_density": 1e-3, "gyro_noise_density": 1e-4}}}
+
+
+def test_imu_observation_columns_and_check_env():
+    """imu=True: 6 more columns, zero after the reset, then the specific force of a hover (-g on
+    body z, FRD) and near-zero rates; check_env passes; without [sensors.imu] a clear error."""
+    env = gym.make("quadsim/Hover-v0", scenario=IMU_BASE, imu=True, start_position=0.0, start_velocity=0.0,
+                   start_tilt_deg=0.0, start_rate=0.0)
+    obs, _ = env.reset(seed=0)
+    assert obs.shape == (28,) and np.all(obs[-6:] == 0.0)
+    obs, *_ = env.step(np.zeros(4, np.float32))  # a = 0: hover speeds
+    np.testing.assert_allclose(obs[-6:-3], [0.0, 0.0, -9.81], atol=0.2)
+    np.testing.assert_allclose(obs[-3:], 0.0, atol=0.02)
+    check_env(gym.make("quadsim/Track-v0", scenario=IMU_BASE, imu=True, action="ctbr", max_steps=20).unwrapped,
+              skip_render_check=True)
+    with pytest.raises(ValueError, match=r"imu: the base scenario has no \[sensors.imu\]"):
+        gym.make("quadsim/Hover-v0", imu=True)
+
+
+def test_imu_vector_env_equals_single_envs_to_the_bit():
+    """Each episode's sensor noise is seeded from its episode generator: vehicle i of the vector
+    env reads what the single env with seed + i reads, over autoresets."""
+    n, seed = 3, 5
+    options = dict(scenario=IMU_BASE, imu=True, action="ctbr", max_steps=6)
+    venv = gym.make_vec("quadsim/Hover-v0", num_envs=n, vectorization_mode="vector_entry_point", **options)
+    singles = [gym.make("quadsim/Hover-v0", **options) for _ in range(n)]
+    obs, _ = venv.reset(seed=seed)
+    for i, env in enumerate(singles):
+        env.reset(seed=seed + i)
+    rng = np.random.default_rng(1)
+    for _ in range(14):
+        a = rng.uniform(-0.3, 0.3, (n, 4)).astype(np.float32)
+        obs, *_ = venv.step(a)
+        for i, env in enumerate(singles):
+            o, r, te, tr, _ = env.step(a[i])
+            if te or tr:
+                o, _ = env.reset()
+            np.testing.assert_array_equal(obs[i], o)
+    assert not np.array_equal(obs[0, -6:], obs[1, -6:])

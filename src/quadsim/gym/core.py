@@ -79,6 +79,7 @@ class TaskConfig:
     speed_max: float = 2.0  # m/s at |a| = 1 (VELOCITY)
     offset_max: float = 1.0  # m from the target at |a| = 1 (POSITION)
     randomize: tuple[dict[str, Any], ...] = field(default_factory=tuple)  # [[vary]] tables of sweep files
+    imu: bool = False  # append the IMU's last reading (acc, gyro, 6) to the observation; needs [sensors.imu]
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -124,7 +125,10 @@ class TaskCore:
         setup = scenario_setup(self.base)
         if setup.model is not AttitudeModel.QUATERNION:
             raise ValueError("scenario: simulation.attitude_model must be 'quaternion' for the environments")
-        self.sim = BatchSimulator(setup, n, action=cfg.action, control_hz=cfg.agent_hz, parallel=parallel)
+        if cfg.imu and (setup.sensors is None or setup.sensors.imu is None):
+            raise ValueError("imu: the base scenario has no [sensors.imu] (add it to the scenario)")
+        self.sim = BatchSimulator(setup, n, action=cfg.action, control_hz=cfg.agent_hz, parallel=parallel,
+                                  sensors=cfg.imu)
         self.n = n
         self.mode = self.sim.mode
         self.randomizer = Randomizer(self.base, cfg.randomize) if cfg.randomize else None
@@ -138,7 +142,8 @@ class TaskCore:
         self.T_max = float(np.sum(k_F * self.w_hi ** 2))
         self.ground_z = setup.events.ground_z if setup.events.ground_z is not None else 0.0
         self.target = np.array(cfg.target, dtype=float)
-        self.obs_size = 3 + 3 + (4 if cfg.attitude == "quaternion" else 9) + 3 + self.sim.action_size
+        self.obs_size = 3 + 3 + (4 if cfg.attitude == "quaternion" else 9) + 3 + self.sim.action_size + 6 * cfg.imu
+        self.imu_last = np.zeros((n, 6))  # the IMU's last reading per vehicle (imu option), zero after a reset
         self.action_size = self.sim.action_size
         self.steps = np.zeros(n, dtype=np.int64)
         self.prev = np.zeros((n, self.action_size))
@@ -231,13 +236,20 @@ class TaskCore:
             U[j] = rng.random(self._n_draws)
         start_states(U, idx, cfg.task == "recover", self._start_widths, self._P_T0, self._V_T0, self._X0, self.steps,
                      self.prev)
-        self.sim.reset(self._X0, mask=mask)
+        seeds = None
+        if cfg.imu:  # the episode's sensor noise seed, drawn after the start (the start draws do not change)
+            seeds = np.zeros(self.n, dtype=np.int64)
+            seeds[idx] = [rngs[i].integers(2 ** 63) for i in idx]
+            self.imu_last[idx] = 0.0
+        self.sim.reset(self._X0, mask=mask, seed=seeds)
         if mask is None:
             self.obs = np.empty((self.n, self.obs_size), dtype=np.float32)
         if self._moving:
             moving_targets(cfg.shape == "figure8", self.target, cfg.radius, 2.0 * math.pi / cfg.period,
                            self.sim._st.STEP, self.sim.dt, idx, self.P_T, self.V_T)
         observe(self.sim.X, self.P_T, self.V_T, self.prev, self._quaternion, self.obs, self.err, idx)
+        if cfg.imu:
+            self.obs[idx, -6:] = 0.0
         if mask is None:
             self.info = self._info_arrays()
 
@@ -273,4 +285,13 @@ class TaskCore:
         self.n_done = step_outputs(st.X, self.P_T, self.V_T, self.prev, self._quaternion, self._all, st.STEP, sim.dt,
                                    st.STATUS, self._da2, self._limits, self._weights, self.steps, self.cfg.max_steps,
                                    obs, self.err, reward, terminated, truncated, info_err, info_time, info_status)
+        if self.cfg.imu:
+            self._imu_columns(obs)
         return reward, terminated, truncated
+
+    def _imu_columns(self, obs: np.ndarray) -> None:
+        """The IMU's last reading of each vehicle (held when a step has no sample) into ``obs[:, -6:]``."""
+        for i, rows in enumerate(self.sim.sensor_rows("imu")):
+            if len(rows):
+                self.imu_last[i] = rows[-1, 1:7]
+        obs[:, -6:] = self.imu_last

@@ -130,11 +130,13 @@ class BatchSimulator:
     parallel : bool
         Run the vehicles in parallel (``numba.prange``; from :data:`PARALLEL_MIN_VEHICLES` vehicles);
         the numbers are the same either way.
+    sensors : bool
+        Read the setup's ``[sensors]`` back after each step (:attr:`sensors`); False skips them.
     """
 
     def __init__(self, setup: Setup, n: int = 1, *, action: str | ActionMode = "rotor_speed",
                  control_hz: float | None = None, inner_every: int = 1,
-                 params: Sequence[VehicleParams] | None = None, parallel: bool = True) -> None:
+                 params: Sequence[VehicleParams] | None = None, parallel: bool = True, sensors: bool = True) -> None:
         if setup.integrator not in FIXED_STEP:
             raise ValueError(f"simulation.integrator: '{setup.integrator}' is adaptive; the stepper needs a fixed "
                              f"step ({', '.join(FIXED_STEP)})")
@@ -172,7 +174,7 @@ class BatchSimulator:
         self._fx = setup.effects.arrays()
         self._st = StepState(np.empty((self.n, nx)), np.zeros(self.n, dtype=np.int64), np.zeros((self.n, CS_SIZE)),
                              np.zeros((self.n, self.n_rotors)), np.zeros(self.n, dtype=np.int64))
-        self._readout = SensorReadout(setup, self.n) if setup.sensors is not None else None
+        self._readout = SensorReadout(setup, self.n) if sensors and setup.sensors is not None else None
         self._sc = scratch(self.n, nx, self.n_rotors, PV_SIZE, self.n_sub if self._readout is not None else 0)
         self._parallel = bool(parallel) and self.n >= PARALLEL_MIN_VEHICLES
         self._A = np.zeros((self.n, self.action_size))
@@ -272,10 +274,17 @@ class BatchSimulator:
         self._kernel(*self._args)
         ro.collect(k0, status0, st.STEP, st.STATUS, self._sc.LX, self._sc.LW, self._plants, self._fx)
 
+    def sensor_rows(self, name: str) -> list[np.ndarray]:
+        """Sensor ``name``'s samples of the last step per vehicle: (k_i, columns) arrays in the
+        single run's columns (:attr:`sensors` without the ``vehicle`` column); KeyError if not read back."""
+        if self._readout is None or name not in self._readout.names:
+            raise KeyError(f"sensor {name!r} is not read back (the setup's [sensors] and sensors=True)")
+        return self._readout.tables[name]
+
     @property
     def sensors(self) -> dict[str, SensorTable]:
         """The sensor samples of the last step, one table per sensor (``"imu"``, ``"mocap"``; empty
-        without ``[sensors]``): a ``vehicle`` column (index), then the single run's columns
+        without ``[sensors]`` or with ``sensors=False``): a ``vehicle`` column (index), then the single run's columns
         (:data:`~quadsim.sim.sensors.IMU_COLUMNS`, :data:`~quadsim.sim.sensors.MOCAP_COLUMNS`), NED/FRD;
         rows by vehicle, then time (module docstring)."""
         return {} if self._readout is None else self._readout.batch()
