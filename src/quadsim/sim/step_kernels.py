@@ -155,9 +155,8 @@ def scratch(n: int, nx: int, n_rot: int, pv_size: int, log_steps: int = 0) -> Sc
 
 @njit(cache=True, error_model="numpy")
 def log_substep(LX: np.ndarray, LW: np.ndarray, i: int, s: int, x: np.ndarray, w2: np.ndarray) -> None:
-    """Sub-step ``s`` of vehicle ``i`` into the log (:class:`Scratch` ``LX``, ``LW``) if it is on."""
-    if LX.shape[1] == 0:
-        return
+    """Sub-step ``s`` of vehicle ``i`` into the log (:class:`Scratch` ``LX``, ``LW``; the callers
+    call it only when the log is on, ``LX.shape[1] > 0``, so a run without it makes no views)."""
     for c in range(x.shape[0]):
         LX[i, s, c] = x[c]
     for c in range(w2.shape[0]):
@@ -223,6 +222,7 @@ def vehicle_advance(plant_step):
         x, xn, w2 = st.X[i], sc.XN[i], st.W2[i]
         a = A[i]
         closed = mode >= _CTBR
+        logging = sc.LX.shape[1] > 0
         if not closed:
             rotor_command(mode, a, k_F, ctl.alloc, w2)
         for s in range(n_sub):
@@ -230,7 +230,8 @@ def vehicle_advance(plant_step):
             t = k * dt
             if closed and s % inner_every == 0:
                 inner_loop(mode, model, t, x, a, ctl, st.CS[i], sc.XM[i], sc.R[i], sc.WR[i], sc.Q[i], sc.ALPHA[i], w2)
-            log_substep(sc.LX, sc.LW, i, s, x, w2)
+            if logging:
+                log_substep(sc.LX, sc.LW, i, s, x, w2)
             h = (k + 1) * dt - t  # the step of the grid 0, dt, 2 dt, ... (quadsim.assemble.plant.time_grid)
             status = plant_step(ctx, stages, t, h, x, w2, xn)
             if status != _COMPLETED:
@@ -304,6 +305,7 @@ def plain_block(b: int, model: int, PV: np.ndarray, MIX: np.ndarray, k_F: np.nda
     wrench = np.empty(4)
     alive = np.empty(nb, dtype=np.bool_)
     closed = mode >= _CTBR
+    logging = LX.shape[1] > 0
     for j in range(nb):
         i = i0 + j
         alive[j] = STATUS[i] == _COMPLETED
@@ -328,7 +330,7 @@ def plain_block(b: int, model: int, PV: np.ndarray, MIX: np.ndarray, k_F: np.nda
                 body_wrench(W2[i], MIX[i], wrench)
                 for c in range(4):
                     Wb[c, j] = wrench[c]
-            if alive[j]:
+            if logging and alive[j]:
                 log_substep(LX, LW, i, s, x[:, j], W2[i])
         uniform = True  # one step length for the whole block (no resets in between): the scalar step
         for j in range(1, nb):
