@@ -182,3 +182,22 @@ def test_a_vehicle_that_breaks_reads_its_last_row_then_nothing():
     assert sim.sensors["imu"].data[:, 0].tolist() == [0.0] and sim.sensors["mocap"].data[:, 0].tolist() == [0.0]
     sim.step(setup.command.values[0])
     assert len(sim.sensors["imu"].data) == 0 and len(sim.sensors["mocap"].data) == 0
+
+
+def test_a_smaller_noise_block_bounds_the_memory_and_keeps_the_seeding():
+    """sensor_block: blocks of that many samples (other noise than the single run's, the same
+    seeded way: a batch vehicle equals a single simulator with the same block and seed)."""
+    setup = scenario_setup(_scenario("damped-spin", 1.0))
+    w = setup.command.values[0]
+    batch = BatchSimulator(setup, 2, control_hz=100.0, sensor_block=3)
+    single = Simulator(setup, control_hz=100.0, sensor_block=3)
+    assert batch._readout._block == {"imu": 3, "mocap": 3}
+    assert Simulator(setup).batch._readout._block["imu"] == 501  # 1 s at 500 Hz, t = 0 and 1 s included
+    batch.reset(seed=4)
+    single.reset(seed=5)
+    for _ in range(3):
+        batch.step(np.tile(w, (2, 1)))
+        single.step(w)
+        np.testing.assert_array_equal(batch.sensor_rows("imu")[1], single.sensors["imu"].data)
+    with pytest.raises(ValueError, match="sensor_block: must be >= 1"):
+        BatchSimulator(setup, 1, sensor_block=0)

@@ -40,6 +40,10 @@ from quadsim.sim.stepper import BatchSimulator, action_mode
 TASKS = ("hover", "track", "recover")
 SHAPES = ("figure8", "circle")
 
+#: Samples per sensor-noise block of the ``imu`` option (:class:`~quadsim.sim.step_sensors.SensorReadout`):
+#: 6 KB per vehicle instead of the single run's whole table.
+IMU_NOISE_BLOCK = 64
+
 #: The default base scenario: the Crazyflie 2 with a geometric controller (its gains and limits
 #: serve the closed-loop action modes), 1 kHz physics.
 DEFAULT_BASE: dict[str, Any] = {
@@ -128,7 +132,7 @@ class TaskCore:
         if cfg.imu and (setup.sensors is None or setup.sensors.imu is None):
             raise ValueError("imu: the base scenario has no [sensors.imu] (add it to the scenario)")
         self.sim = BatchSimulator(setup, n, action=cfg.action, control_hz=cfg.agent_hz, parallel=parallel,
-                                  sensors=cfg.imu)
+                                  sensors=cfg.imu, sensor_block=IMU_NOISE_BLOCK)
         self.n = n
         self.mode = self.sim.mode
         self.randomizer = Randomizer(self.base, cfg.randomize) if cfg.randomize else None

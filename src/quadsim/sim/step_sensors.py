@@ -81,9 +81,15 @@ def mocap_draw(mocap: MocapSetup) -> Callable:
 
 
 class SensorReadout:
-    """The sensor tables of N stepped vehicles of ``setup`` (module docstring); ``seed`` per vehicle."""
+    """The sensor tables of N stepped vehicles of ``setup`` (module docstring); ``seed`` per vehicle.
 
-    def __init__(self, setup: Setup, n: int) -> None:
+    ``block``: samples per noise block (default: the single run's count over the setup's grid,
+    which gives the single run's noise); a smaller block bounds the memory (12 doubles per IMU
+    sample, 6 per mocap sample, one block per vehicle and sensor) and gives other, equally
+    distributed noise.
+    """
+
+    def __init__(self, setup: Setup, n: int, block: int | None = None) -> None:
         sn = setup.sensors
         self.setup, self.n, self.dt = setup, n, setup.dt
         self.imu, self.mocap = sn.imu, sn.mocap
@@ -93,7 +99,7 @@ class SensorReadout:
         for name, s in (("imu", self.imu), ("mocap", self.mocap)):
             if s is not None:
                 self._every[name] = every = sample_every(s.rate_hz, self.dt)
-                self._block[name] = -(-n_grid // every)  # the single run's sample count
+                self._block[name] = -(-n_grid // every) if block is None else int(block)  # the single run's count
         self.streams: list[dict[str, BlockStream]] = [{} for _ in range(n)]
         self.seed(np.arange(n), sn.seed + np.arange(n))
         self.tables = self._empty()  # name -> one (k, columns) array per vehicle

@@ -132,11 +132,15 @@ class BatchSimulator:
         the numbers are the same either way.
     sensors : bool
         Read the setup's ``[sensors]`` back after each step (:attr:`sensors`); False skips them.
+    sensor_block : int, optional
+        Samples per noise block (:class:`~quadsim.sim.step_sensors.SensorReadout`; default the
+        single run's count, which reproduces its noise; smaller: less memory, other noise).
     """
 
     def __init__(self, setup: Setup, n: int = 1, *, action: str | ActionMode = "rotor_speed",
                  control_hz: float | None = None, inner_every: int = 1,
-                 params: Sequence[VehicleParams] | None = None, parallel: bool = True, sensors: bool = True) -> None:
+                 params: Sequence[VehicleParams] | None = None, parallel: bool = True, sensors: bool = True,
+                 sensor_block: int | None = None) -> None:
         if setup.integrator not in FIXED_STEP:
             raise ValueError(f"simulation.integrator: '{setup.integrator}' is adaptive; the stepper needs a fixed "
                              f"step ({', '.join(FIXED_STEP)})")
@@ -174,7 +178,9 @@ class BatchSimulator:
         self._fx = setup.effects.arrays()
         self._st = StepState(np.empty((self.n, nx)), np.zeros(self.n, dtype=np.int64), np.zeros((self.n, CS_SIZE)),
                              np.zeros((self.n, self.n_rotors)), np.zeros(self.n, dtype=np.int64))
-        self._readout = SensorReadout(setup, self.n) if sensors and setup.sensors is not None else None
+        if sensor_block is not None and sensor_block < 1:
+            raise ValueError(f"sensor_block: must be >= 1, got {sensor_block}")
+        self._readout = SensorReadout(setup, self.n, sensor_block) if sensors and setup.sensors is not None else None
         self._sc = scratch(self.n, nx, self.n_rotors, PV_SIZE, self.n_sub if self._readout is not None else 0)
         self._parallel = bool(parallel) and self.n >= PARALLEL_MIN_VEHICLES
         self._A = np.zeros((self.n, self.action_size))
@@ -323,7 +329,7 @@ class BatchSimulator:
 
 
 class Simulator:
-    """One vehicle of ``setup`` (arguments as :class:`BatchSimulator` without ``n`` and ``parallel``).
+    """One vehicle of ``setup`` (arguments as :class:`BatchSimulator` without ``n``, ``parallel`` and ``sensors``).
 
     ``reset(seed=None, state=None)`` returns the state; ``step(action)`` advances one control
     period and returns the state (a copy, columns :attr:`state_columns`). ``rng`` is a
@@ -331,9 +337,10 @@ class Simulator:
     """
 
     def __init__(self, setup: Setup, *, action: str | ActionMode = "rotor_speed", control_hz: float | None = None,
-                 inner_every: int = 1, params: VehicleParams | None = None) -> None:
+                 inner_every: int = 1, params: VehicleParams | None = None, sensor_block: int | None = None) -> None:
         self.batch = BatchSimulator(setup, 1, action=action, control_hz=control_hz, inner_every=inner_every,
-                                    params=None if params is None else [params], parallel=False)
+                                    params=None if params is None else [params], parallel=False,
+                                    sensor_block=sensor_block)
         self.rng = np.random.default_rng()
         self.state_columns = self.batch.state_columns
         self.action_size = self.batch.action_size
