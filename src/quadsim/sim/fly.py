@@ -114,8 +114,8 @@ def _fly(setup: Setup, progress: Callable[[float], None] | None, controller) -> 
     elif status is RunStatus.COMPLETED:
         reason = envelope_reason(setup.t_grid[:k], X[:k, P_W], REF[:k, :3])
         status = RunStatus.DIVERGED if reason else status
-    return make_result(setup, status, reason, X[:k], OMEGA[:k], wall,
-                       RowCommands(np.zeros(1), np.ascontiguousarray(WCMD[:k, None, :]), int(InputKind.ROTOR_SPEED)), REF[:k])
+    held = RowCommands(np.zeros(1), np.ascontiguousarray(WCMD[:k, None, :]), int(InputKind.ROTOR_SPEED))
+    return make_result(setup, status, reason, X[:k], OMEGA[:k], wall, held, REF[:k])
 
 
 def make_result(setup: Setup, status: RunStatus, reason: str, X: np.ndarray, omega: np.ndarray, wall: float,

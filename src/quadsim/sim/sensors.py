@@ -116,9 +116,10 @@ def specific_force_rows(model: AttitudeModel, T: np.ndarray, X: np.ndarray, comm
     """
     F = np.empty((len(T), 3))
     W = np.empty((len(T), 3))
-    _specific_force_rows(int(model), np.ascontiguousarray(T, dtype=float), np.ascontiguousarray(X),
-                         commands.times, commands.values, int(commands.kind), plant,
-                         effects_work(plant.rotors.k_F.shape[0]), float(g), np.ascontiguousarray(r_B, dtype=float), F, W)
+    work = effects_work(plant.rotors.k_F.shape[0])
+    _specific_force_rows(int(model), np.ascontiguousarray(T, dtype=float), np.ascontiguousarray(X), commands.times,
+                         commands.values, int(commands.kind), plant, work, float(g),
+                         np.ascontiguousarray(r_B, dtype=float), F, W)
     return F, W
 
 

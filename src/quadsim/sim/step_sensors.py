@@ -6,8 +6,9 @@ start and the squared rotor speeds held over it, :class:`~quadsim.sim.step_kerne
 grid (rows 0, every, 2 every, ... since the vehicle's reset, every = :func:`~quadsim.sim.sensors.sample_every`)
 into readings with the single run's functions (:mod:`quadsim.sim.sensors`:
 :func:`~quadsim.sim.sensors.specific_force_rows`, :func:`~quadsim.sim.sensors.imu_readings`,
-:func:`~quadsim.sim.sensors.mocap_readings`; docs/physics.md, "Sensors"). Readings are NED/FRD,
-as the simulator's state, in the single run's columns and units.
+:func:`~quadsim.sim.sensors.mocap_readings`; docs/physics.md, "Sensors"). Readings are in the
+NED/FRD conventions of the simulator's state (the IMU in its sensor axes, FRD convention), in
+the single run's columns and units.
 
 **Noise streams.** Vehicle i seeded with ``s`` draws its IMU noise from
 ``numpy.random.default_rng([s, 2])`` and its mocap noise from ``default_rng([s, 3])``, the

@@ -49,9 +49,9 @@ from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.result import SensorTable, column_names
 from quadsim.sim.setup import Setup
-from quadsim.sim.step_sensors import SensorReadout
 from quadsim.sim.step_kernels import (ActionMode, StepControl, StepPlants, StepState, reset_rows, scratch,
                                       step_effects, step_effects_batch, step_plain, step_plain_batch)
+from quadsim.sim.step_sensors import SensorReadout
 
 #: Rotor-speed ceiling of a setup that names none (open loop without motor limits): this multiple
 #: of the hover speed (thrust-to-weight 4).
@@ -290,9 +290,9 @@ class BatchSimulator:
     @property
     def sensors(self) -> dict[str, SensorTable]:
         """The sensor samples of the last step, one table per sensor (``"imu"``, ``"mocap"``; empty
-        without ``[sensors]`` or with ``sensors=False``): a ``vehicle`` column (index), then the single run's columns
-        (:data:`~quadsim.sim.sensors.IMU_COLUMNS`, :data:`~quadsim.sim.sensors.MOCAP_COLUMNS`), NED/FRD;
-        rows by vehicle, then time (module docstring)."""
+        without ``[sensors]`` or with ``sensors=False``): a ``vehicle`` column (index), then the
+        single run's columns (:data:`~quadsim.sim.sensors.IMU_COLUMNS`,
+        :data:`~quadsim.sim.sensors.MOCAP_COLUMNS`), NED/FRD; rows by vehicle, then time (module docstring)."""
         return {} if self._readout is None else self._readout.batch()
 
     @property
