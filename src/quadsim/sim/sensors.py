@@ -20,19 +20,20 @@ rotation vector (per-axis standard deviation), at its own rate.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from typing import NamedTuple
 
 import numpy as np
+from numba import njit
 
 from quadsim.model.dynamics import effects_rhs, effects_work
 from quadsim.model.effects import Effects
-from quadsim.model.frames import body_vectors, quaternions, world_vectors
+from quadsim.model.frames import Frame, body_vectors, quaternions, world_vectors
 from quadsim.model.params import PV_G
 from quadsim.model.plant import Command, effects_plant_inputs
-from quadsim.model.rotation import eulers_from_quats, perturb_quat, rotation_matrix_from_euler
-from quadsim.model.state import EULER, P_W, Q_WB, V_B, AttitudeModel, w_b_slice
+from quadsim.model.rotation import eulers_from_quats, perturb_quat, quats_from_eulers, rot_from_euler
+from quadsim.model.state import EULER, I_Q, I_V, I_W_EULER, I_W_QUAT, P_W, Q_WB, QUAT_CODE, AttitudeModel
 from quadsim.sim.result import SensorTable
-from quadsim.sim.setup import IMU_STREAM, MOCAP_STREAM, MocapSetup, Setup
+from quadsim.sim.setup import IMU_STREAM, MOCAP_STREAM, ImuSetup, MocapSetup, Setup
 
 IMU_COLUMNS = ("t", "acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z")
 IMU_UNITS = {"t": "s", "acc_x": "m/s^2", "acc_y": "m/s^2", "acc_z": "m/s^2", "gyro_x": "rad/s", "gyro_y": "rad/s",
@@ -42,36 +43,143 @@ MOCAP_UNITS = {"t": "s", "x": "m", "y": "m", "z": "m", "qw": "1", "qx": "1", "qy
                "pitch": "rad", "yaw": "rad"}
 
 
+def sample_every(rate_hz: float, dt: float) -> int:
+    """Physics steps of ``dt`` [s] between two samples of a sensor at ``rate_hz`` [Hz]: samples
+    are taken at the grid rows 0, every, 2 every, ..."""
+    return int(round(1.0 / (rate_hz * dt)))
+
+
 def _rows(n_rows: int, rate_hz: float, dt: float) -> np.ndarray:
-    every = int(round(1.0 / (rate_hz * dt)))
-    return np.arange(0, n_rows, every)
+    return np.arange(0, n_rows, sample_every(rate_hz, dt))
+
+
+class RowCommands(NamedTuple):
+    """The rotor command in force at trajectory rows: one table for all rows (open loop, ``values``
+    (1, K, N)) or one held row per row (closed loop, stepper: ``values`` (k, 1, N), ``times`` (1,))."""
+
+    times: np.ndarray  # (K,) [s]
+    values: np.ndarray  # (1, K, N) or (k, 1, N): rotor speeds [rad/s] or thrusts [N]
+    kind: int  # quadsim.model.inputs.InputKind code
+
+    def at(self, rows: np.ndarray) -> RowCommands:
+        """The commands of ``rows`` (the shared table stays as it is)."""
+        return self if self.values.shape[0] == 1 else self._replace(values=np.ascontiguousarray(self.values[rows]))
+
+
+@njit(cache=True, error_model="numpy")
+def _cross(a, b, k: int) -> float:
+    # component k of a x b, NumPy's formula (numpy.cross)
+    if k == 0:
+        return a[1] * b[2] - a[2] * b[1]
+    if k == 1:
+        return a[2] * b[0] - a[0] * b[2]
+    return a[0] * b[1] - a[1] * b[0]
+
+
+@njit(cache=True, error_model="numpy")
+def _specific_force_rows(model: int, T: np.ndarray, X: np.ndarray, times: np.ndarray, values: np.ndarray, kind: int,
+                         plant, work, g: float, r_B: np.ndarray, F: np.ndarray, W: np.ndarray) -> None:
+    xdot = np.empty(X.shape[1])
+    R = np.empty((3, 3))
+    wr = np.empty(3)
+    a_B = np.empty(3)
+    ws = I_W_QUAT if model == QUAT_CODE else I_W_EULER
+    for j in range(T.shape[0]):
+        x = X[j]
+        effects_rhs(T[j], x, Command(times, values[min(j, values.shape[0] - 1)], kind), plant, work, xdot)
+        if model == QUAT_CODE:
+            q0, q1, q2, q3 = x[I_Q], x[I_Q + 1], x[I_Q + 2], x[I_Q + 3]
+            R[2, 0] = 2 * (q1 * q3 - q0 * q2)
+            R[2, 1] = 2 * (q2 * q3 + q0 * q1)
+            R[2, 2] = q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3
+        else:
+            rot_from_euler(x[EULER], R)
+        w = x[ws:ws + 3]
+        w_dot = xdot[ws:ws + 3]
+        for k in range(3):
+            a_B[k] = xdot[I_V + k] + _cross(w, x[I_V:I_V + 3], k)
+            wr[k] = _cross(w, r_B, k)
+        for k in range(3):
+            F[j, k] = a_B[k] - g * R[2, k] + _cross(w_dot, r_B, k) + _cross(w, wr, k)
+            W[j, k] = w[k]
+
+
+def specific_force_rows(model: AttitudeModel, T: np.ndarray, X: np.ndarray, commands: RowCommands, plant,
+                        g: float, r_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free specific force (k, 3) [m/s^2] at the mounting point ``r_B`` [m] and body rates
+    (k, 3) [rad/s], body FRD, of the states ``X`` (k, nx) at times ``T`` [s] under ``commands``
+    (their rows; module docstring), compiled.
+
+    ``plant``: the :class:`~quadsim.model.plant.EffectsPlant` (:func:`~quadsim.model.plant.effects_plant_inputs`),
+    ``g`` [m/s^2]. The stepper's read-back (:mod:`quadsim.sim.step_sensors`) and the single run's
+    table (:func:`imu_truth`) both come here.
+    """
+    F = np.empty((len(T), 3))
+    W = np.empty((len(T), 3))
+    work = effects_work(plant.rotors.k_F.shape[0])
+    _specific_force_rows(int(model), np.ascontiguousarray(T, dtype=float), np.ascontiguousarray(X), commands.times,
+                         commands.values, int(commands.kind), plant, work, float(g),
+                         np.ascontiguousarray(r_B, dtype=float), F, W)
+    return F, W
 
 
 def imu_truth(model: AttitudeModel, t: np.ndarray, X: np.ndarray, rows: np.ndarray, params, effects: Effects,
-              command_at: Callable[[int], tuple], r_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Noise-free specific force (n, 3) [m/s^2] and body rates (n, 3) [rad/s] at ``rows``, body FRD."""
+              commands: RowCommands, r_B: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Noise-free specific force (n, 3) [m/s^2] and body rates (n, 3) [rad/s] at ``rows``, body FRD
+    (:func:`specific_force_rows` with ``params`` flown with ``effects``)."""
     plant = effects_plant_inputs(params, model, effects)
-    work = effects_work(params.rotors.n)
-    w_sl = w_b_slice(model)
-    g = params.pvec[PV_G]
-    F = np.empty((len(rows), 3))
-    W = np.empty((len(rows), 3))
-    for j, i in enumerate(rows):
-        x = np.ascontiguousarray(X[i])
-        xdot = np.empty_like(x)
-        times, values, kind = command_at(int(i))
-        effects_rhs(float(t[i]), x, Command(times, values, kind), plant, work, xdot)
-        if model is AttitudeModel.QUATERNION:
-            q0, q1, q2, q3 = x[Q_WB]
-            R3 = np.array([2 * (q1 * q3 - q0 * q2), 2 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3])
-        else:
-            R3 = rotation_matrix_from_euler(*x[EULER])[2]
-        v, w = x[V_B], x[w_sl]
-        w_dot = xdot[w_sl]
-        a_B = xdot[V_B] + np.cross(w, v)
-        F[j] = a_B - g * R3 + np.cross(w_dot, r_B) + np.cross(w, np.cross(w, r_B))
-        W[j] = w
-    return F, W
+    return specific_force_rows(model, t[rows], X[rows], commands.at(rows), plant, params.pvec[PV_G], r_B)
+
+
+class ImuNoise(NamedTuple):
+    """The noise of ``n`` IMU samples, sensor axes, (n, 3) each: biases (random walk) and white noise."""
+
+    accel_bias: np.ndarray  # [m/s^2]
+    gyro_bias: np.ndarray  # [rad/s]
+    accel_white: np.ndarray  # [m/s^2]
+    gyro_white: np.ndarray  # [rad/s]
+
+
+def imu_noise(rng: np.random.Generator, imu: ImuSetup, n: int,
+              bias: tuple[np.ndarray, np.ndarray] | None = None) -> ImuNoise:
+    """The noise of ``n`` IMU samples (module docstring), drawn from ``rng`` in this order:
+    accelerometer bias steps, gyro bias steps, accelerometer white noise, gyro white noise.
+
+    ``bias=None``: the walks start at the initial biases (the first sample has them; ``n - 1``
+    steps); else they go on from ``bias`` = (accelerometer, gyro) of the sample before (``n`` steps).
+    """
+    h = 1.0 / imu.rate_hz
+    k = n - 1 if bias is None else n
+    acc0, gyr0 = (imu.accel_bias, imu.gyro_bias) if bias is None else bias
+
+    def walk(b0: np.ndarray, sigma: float) -> np.ndarray:
+        steps = sigma * math.sqrt(h) * rng.standard_normal((k, 3))
+        return b0 + np.cumsum(np.vstack([np.zeros(3), steps]) if bias is None else steps, axis=0)
+
+    acc_bias = walk(acc0, imu.accel_bias_random_walk)
+    gyr_bias = walk(gyr0, imu.gyro_bias_random_walk)
+    acc_white = imu.accel_noise_density / math.sqrt(h) * rng.standard_normal((n, 3))
+    gyr_white = imu.gyro_noise_density / math.sqrt(h) * rng.standard_normal((n, 3))
+    return ImuNoise(acc_bias, gyr_bias, acc_white, gyr_white)
+
+
+def _in_sensor_axes(V: np.ndarray, R_BS: np.ndarray) -> np.ndarray:
+    # A one-row product goes through another BLAS routine than a matrix one and rounds differently:
+    # compute with two rows or more, so a row's numbers do not depend on how many rows come together.
+    if V.shape[0] == 1:
+        return (np.vstack([V, V]) @ R_BS)[:1]
+    return V @ R_BS
+
+
+def imu_readings(t: np.ndarray, F: np.ndarray, W: np.ndarray, imu: ImuSetup, noise: ImuNoise,
+                 frame: Frame) -> np.ndarray:
+    """IMU rows (n, 7) in :data:`IMU_COLUMNS` of the true specific force ``F`` and rates ``W``
+    (n, 3, body FRD) at times ``t`` [s]: rotated into the sensor axes, ``noise`` added, then
+    written in the body convention of ``frame``."""
+    # biases and noise live in the sensor axes; the output is in the scenario's body convention
+    acc = _in_sensor_axes(F, imu.R_BS) + noise.accel_bias + noise.accel_white
+    gyr = _in_sensor_axes(W, imu.R_BS) + noise.gyro_bias + noise.gyro_white
+    return np.column_stack([t, body_vectors(acc, frame), body_vectors(gyr, frame)])
 
 
 def mocap_noise(rng: np.random.Generator, mocap: MocapSetup, n: int) -> tuple[np.ndarray, np.ndarray]:
@@ -85,9 +193,26 @@ def mocap_noise(rng: np.random.Generator, mocap: MocapSetup, n: int) -> tuple[np
     return p, rv
 
 
-def sample_sensors(setup: Setup, t: np.ndarray, X: np.ndarray,
-                   command_at: Callable[[int], tuple]) -> dict[str, SensorTable]:
-    """The sensor tables of a run: ``{"imu": ..., "mocap": ...}`` (only those configured)."""
+def mocap_readings(t: np.ndarray, X: np.ndarray, model: AttitudeModel, dp: np.ndarray, rv: np.ndarray,
+                   frame: Frame) -> np.ndarray:
+    """Motion-capture rows (n, 11) in :data:`MOCAP_COLUMNS` of the states ``X`` (n, nx) at times
+    ``t`` [s] with the noise ``dp`` [m], ``rv`` [rad] (:func:`mocap_noise`), in ``frame``."""
+    n = len(t)
+    p = X[:, P_W] + dp
+    if model is AttitudeModel.QUATERNION:
+        Q = np.ascontiguousarray(X[:, Q_WB])
+    else:
+        Q = quats_from_eulers(np.ascontiguousarray(X[:, EULER]))
+    Qm = np.empty_like(Q)
+    for j in range(n):
+        perturb_quat(Q[j], rv[j], float(np.linalg.norm(rv[j])), Qm[j])
+    Qo = quaternions(Qm, frame)
+    return np.column_stack([t, world_vectors(p, frame), Qo, eulers_from_quats(np.ascontiguousarray(Qo))])
+
+
+def sample_sensors(setup: Setup, t: np.ndarray, X: np.ndarray, commands: RowCommands) -> dict[str, SensorTable]:
+    """The sensor tables of a run: ``{"imu": ..., "mocap": ...}`` (only those configured);
+    ``commands`` in force at the rows of ``X``."""
     sn = setup.sensors
     out: dict[str, SensorTable] = {}
     if sn is None or len(t) == 0:
@@ -96,36 +221,14 @@ def sample_sensors(setup: Setup, t: np.ndarray, X: np.ndarray,
     if sn.imu is not None:
         imu = sn.imu
         rows = _rows(len(t), imu.rate_hz, dt)
-        h = 1.0 / imu.rate_hz
-        F, W = imu_truth(model, t, X, rows, setup.plant, setup.effects, command_at, imu.r_B)
-        R_BS = imu.R_BS
-        rng = np.random.default_rng([sn.seed, IMU_STREAM])
-        n = len(rows)
-        acc_bias = imu.accel_bias + np.cumsum(
-            np.vstack([np.zeros(3), imu.accel_bias_random_walk * math.sqrt(h) * rng.standard_normal((n - 1, 3))]), axis=0)
-        gyr_bias = imu.gyro_bias + np.cumsum(
-            np.vstack([np.zeros(3), imu.gyro_bias_random_walk * math.sqrt(h) * rng.standard_normal((n - 1, 3))]), axis=0)
-        acc = F @ R_BS + acc_bias + imu.accel_noise_density / math.sqrt(h) * rng.standard_normal((n, 3))
-        gyr = W @ R_BS + gyr_bias + imu.gyro_noise_density / math.sqrt(h) * rng.standard_normal((n, 3))
-        # biases and noise live in the sensor axes; the output is in the scenario's body convention
-        data = np.column_stack([t[rows], body_vectors(acc, frame), body_vectors(gyr, frame)])
+        F, W = imu_truth(model, t, X, rows, setup.plant, setup.effects, commands, imu.r_B)
+        noise = imu_noise(np.random.default_rng([sn.seed, IMU_STREAM]), imu, len(rows))
+        data = imu_readings(t[rows], F, W, imu, noise, frame)
         out["imu"] = SensorTable(columns=IMU_COLUMNS, units=dict(IMU_UNITS), data=data)
     if sn.mocap is not None:
         mc = sn.mocap
         rows = _rows(len(t), mc.rate_hz, dt)
-        n = len(rows)
-        dp, rv = mocap_noise(np.random.default_rng([sn.seed, MOCAP_STREAM]), mc, n)
-        p = X[rows][:, P_W] + dp
-        if model is AttitudeModel.QUATERNION:
-            Q = np.ascontiguousarray(X[rows][:, Q_WB])
-        else:
-            from quadsim.model.rotation import quats_from_eulers
-
-            Q = quats_from_eulers(np.ascontiguousarray(X[rows][:, EULER]))
-        Qm = np.empty_like(Q)
-        for j in range(n):
-            perturb_quat(Q[j], rv[j], float(np.linalg.norm(rv[j])), Qm[j])
-        Qo = quaternions(Qm, frame)
-        data = np.column_stack([t[rows], world_vectors(p, frame), Qo, eulers_from_quats(np.ascontiguousarray(Qo))])
+        dp, rv = mocap_noise(np.random.default_rng([sn.seed, MOCAP_STREAM]), mc, len(rows))
+        data = mocap_readings(t[rows], X[rows], model, dp, rv, frame)
         out["mocap"] = SensorTable(columns=MOCAP_COLUMNS, units=dict(MOCAP_UNITS), data=data)
     return out
