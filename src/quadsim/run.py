@@ -16,6 +16,7 @@ from quadsim.assemble import assemble, with_user_controller
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.io.errors import ScenarioError
 from quadsim.io.scenario import Scenario, load_scenario
+from quadsim.model.precision import DEFAULT_PRECISION
 from quadsim.sim.batch import BatchResult, fly_batch
 from quadsim.sim.closed_batch import ClosedBatchResult, fly_closed_setups
 from quadsim.sim.compiling import compile_notices
@@ -69,6 +70,7 @@ def simulate(scenario: Scenario | str | Path | dict[str, Any], progress: Callabl
             raise ValueError("overrides apply to a scenario source, not to a loaded Scenario")
     else:
         scenario = load_scenario(scenario, list(overrides))
+    float64_only(scenario, "a single run computes in float64; float32 is a mode of quadsim.simulate_batch")
     with compile_notices(compiling):
         setup = assemble(scenario, folder)
         if controller is not None:
@@ -76,15 +78,31 @@ def simulate(scenario: Scenario | str | Path | dict[str, Any], progress: Callabl
     return fly(setup, progress, controller, compiling)
 
 
+def precision_of(scenario: Scenario) -> str:
+    """The scenario's ``simulation.precision`` (absent: ``"float64"``)."""
+    return scenario.simulation.precision or DEFAULT_PRECISION
+
+
+def float64_only(scenario: Scenario, why: str, key: str = "simulation.precision") -> None:
+    """Raise ScenarioError naming ``key`` when the scenario asks for a precision other than float64
+    on a path that computes in float64 only (``why`` says which)."""
+    if precision_of(scenario) != DEFAULT_PRECISION:
+        raise ScenarioError(key, f'"{precision_of(scenario)}" is not available here: {why}')
+
+
 def _same(scenarios: Sequence[Scenario], keys: tuple[str, ...]) -> None:
     if not scenarios:
         raise ScenarioError("scenarios", "the batch is empty")
+
+    def value(s: Scenario, k: str):  # an absent precision is float64
+        return precision_of(s) if k == "precision" else getattr(s.simulation, k)
+
     first = scenarios[0].simulation
     for j, s in enumerate(scenarios):
         for k in keys:
-            if getattr(s.simulation, k) != getattr(first, k):
+            if value(s, k) != value(scenarios[0], k):
                 raise ScenarioError(f"scenarios[{j}].simulation.{k}",
-                                    f"differs from the first scenario's ({getattr(first, k)!r})")
+                                    f"differs from the first scenario's ({value(scenarios[0], k)!r})")
         if s.n_rotors != scenarios[0].n_rotors:
             raise ScenarioError(f"scenarios[{j}].vehicle", "a batch needs the same number of rotors in every vehicle")
     if first.integrator not in FIXED_STEP:
@@ -93,6 +111,11 @@ def _same(scenarios: Sequence[Scenario], keys: tuple[str, ...]) -> None:
 
 def simulate_batch(scenarios: Sequence[Scenario], log_every: int = 0) -> BatchResult:
     """Simulate N open-loop scenarios as one batch (:func:`quadsim.sim.batch.fly_batch`).
+
+    With ``simulation.precision = "float32"`` (the same in every scenario) the batch kernel computes
+    in float32, for throughput over digits (accuracy against float64 in ``docs/batch.md``); the
+    result's arrays are float64 and ``BatchResult.precision`` records it. Scenarios with optional
+    physics are refused in float32.
 
     All scenarios must share the rotor count, ``duration``, ``dt``, the fixed-step ``integrator``,
     the ``attitude_model`` and the ``frame``; those without optional physics need a constant rotor
@@ -108,16 +131,19 @@ def simulate_batch(scenarios: Sequence[Scenario], log_every: int = 0) -> BatchRe
     log_every : int
         Keep every ``log_every``-th state (0: final states only).
     """
-    _same(scenarios, ("duration", "dt", "integrator", "attitude_model", "frame"))
+    _same(scenarios, ("duration", "dt", "integrator", "attitude_model", "frame", "precision"))
     setups = []
     for j, s in enumerate(scenarios):
         if s.closed_loop:
             raise ScenarioError(f"scenarios[{j}]", "is closed loop; use quadsim.simulate_closed_batch")
         setup = assemble(s)
+        if setup.effects.on:
+            float64_only(s, f"the batch with optional physics ({', '.join(s.effects) or 'effects'}) computes in "
+                            "float64", f"scenarios[{j}].simulation.precision")
         if setup.command.times.shape[0] != 1 and not setup.effects.on:  # the SoA kernel's constant wrench
             raise ScenarioError(f"scenarios[{j}].input", "a batch needs a constant rotor command (one row)")
         setups.append(setup)
-    return fly_batch(setups, log_every)
+    return fly_batch(setups, log_every, precision_of(scenarios[0]))
 
 
 def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
@@ -142,6 +168,8 @@ def simulate_closed_batch(scenarios: Sequence[Scenario]) -> ClosedBatchResult:
     for j, s in enumerate(scenarios):
         if not s.closed_loop:
             raise ScenarioError(f"scenarios[{j}]", "is open loop; use quadsim.simulate_batch")
+        float64_only(s, "the closed-loop batch computes in float64; float32 is a mode of quadsim.simulate_batch",
+                     f"scenarios[{j}].simulation.precision")
     setups = [assemble(s) for s in scenarios]
     s0, c0 = setups[0], setups[0].control
     for j, s in enumerate(setups):

@@ -141,6 +141,12 @@ CASES: dict[str, tuple[Any, list[str], str, list[str]]] = {
                         ["expected 'rk4'", "'rk5'", "did you mean 'rk4'?"]),
     "frame-case": (sub('integrator = "rk4"', 'frame = "ned"'), [], "simulation.frame",
                    ["expected 'NED' or 'ENU'", "did you mean 'NED'?"]),
+    "precision-name": (sub('integrator = "rk4"', 'precision = "float16"'), [], "simulation.precision",
+                       ["expected 'float64' or 'float32'", "did you mean 'float64'?"]),
+    "precision-adaptive": (sub('integrator = "rk4"', 'integrator = "RK45"\nprecision = "float32"'), [],
+                           "simulation.precision", ['"float32" needs a fixed-step integrator', '"RK45"']),
+    "precision-single-run": (sub('integrator = "rk4"', 'precision = "float32"'), [], "simulation.precision",
+                             ['"float32" is not available here', "quadsim.simulate_batch"]),
     "vehicle-not-table": (sub("[vehicle]\npreset", "vehicle = 3\n[vehicle_]\npreset").split("[vehicle_]")[0]
                           + "[input]\nhover = true\n[simulation]\nduration = 1.0\n", [], "vehicle",
                           ["expected a table", "got the number 3"]),
@@ -278,7 +284,7 @@ CLI_CASES = [
     "nan-scalar", "inf-in-speeds", "nan-in-matrix", "nan-in-table", "nan-in-rotor-table", "times-not-increasing",
     "table-row-rotors", "times-length", "rotors-at-centre", "rotors-same-spin", "thrust-coefficients-zero",
     "toml-syntax", "garbage-bytes", "missing-file", "unknown-builtin", "unknown-preset", "set-not-a-number",
-    "set-no-equals", "set-index-out-of-range",
+    "set-no-equals", "set-index-out-of-range", "precision-single-run",
 ]
 
 

@@ -13,13 +13,17 @@ from typing import Any
 
 from quadsim.assemble import assemble
 from quadsim.io.scenario import load_scenario
+from quadsim.run import float64_only
 from quadsim.sim import stepper
 from quadsim.sim.setup import Setup
 
 
 def scenario_setup(source: str | Path | dict[str, Any], overrides: tuple[str, ...] | list[str] = ()) -> Setup:
-    """The :class:`~quadsim.sim.setup.Setup` of a scenario source with ``key.path=value`` overrides."""
-    return assemble(load_scenario(source, list(overrides)))
+    """The :class:`~quadsim.sim.setup.Setup` of a scenario source with ``key.path=value`` overrides
+    (``simulation.precision = "float32"`` is refused: the simulators compute in float64)."""
+    scenario = load_scenario(source, list(overrides))
+    float64_only(scenario, "the simulators and environments compute in float64 (float32: quadsim.simulate_batch)")
+    return assemble(scenario)
 
 
 class Simulator(stepper.Simulator):

@@ -24,6 +24,7 @@ from numba import njit, prange
 from quadsim.integrate.rk import rk_stepper
 from quadsim.integrate.status import RunStatus
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN, euler_rhs, quaternion_rhs
+from quadsim.model.precision import cast_like
 from quadsim.model.state import (I_EULER, I_PITCH, I_Q, I_V, I_W_EULER, I_W_QUAT, NX_EULER, NX_QUAT,
                                  QUAT_CODE)
 
@@ -106,7 +107,7 @@ def guarded_step(stages: int, model: int, h: float, x: np.ndarray, W: np.ndarray
     stopped = 0
     for j in range(nb):
         if alive[j]:
-            s = 0.0
+            s = cast_like(0.0, x)  # in the state's type: float64 promotion would slow a float32 batch
             for c in range(nx):
                 s += x[c, j]
             code = _COMPLETED
@@ -155,14 +156,15 @@ def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np
     """
     nx, n = X.shape
     n_steps = t_grid.shape[0] - 1
-    n_blocks = (n + BLOCK - 1) // BLOCK
+    block = BLOCK * 8 // X.itemsize  # the same bytes per block: 64 float64 or 128 float32 vehicles
+    n_blocks = (n + block - 1) // block
     for b in prange(n_blocks):
-        i0 = b * BLOCK
-        nb = min(BLOCK, n - i0)
-        x = np.empty((nx, nb))
-        last = np.empty((nx, nb))
-        xs = np.empty((nx, nb))
-        K = np.empty((4, nx, nb))
+        i0 = b * block
+        nb = min(block, n - i0)
+        x = np.empty((nx, nb), X.dtype)
+        last = np.empty((nx, nb), X.dtype)
+        xs = np.empty((nx, nb), X.dtype)
+        K = np.empty((4, nx, nb), X.dtype)
         alive = np.ones(nb, dtype=np.bool_)
         for c in range(nx):
             for j in range(nb):

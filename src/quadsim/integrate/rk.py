@@ -21,7 +21,9 @@ The right-hand side is a compiled function ``deriv(ctx, stage, t, x, out)`` chos
 vehicles) through :func:`rk_stepper`; ``stage`` is the stage index (0-based) and ``t`` the stage
 time :math:`t + c_s h`.
 States are 1-D (one vehicle) or 2-D (state component, vehicle) arrays; the stage sums run
-elementwise over either.
+elementwise over either, in the states' float type: the step length and the weights enter
+through :func:`~quadsim.model.precision.cast_like` (the identity for float64), so a float32
+batch stays in float32.
 """
 
 from __future__ import annotations
@@ -31,6 +33,7 @@ from numba import njit
 from numba.extending import overload
 
 from quadsim.integrate.tableau import EULER, RK4, Tableau
+from quadsim.model.precision import cast_like
 
 #: Stage counts of the tableaux whose stage arithmetic :func:`rk_stepper` has written out.
 EULER_STAGES = EULER.stages
@@ -83,14 +86,16 @@ def _rk4_update(out, x, h6, K):
     if out.ndim == 1:
         def impl1(out, x, h6, K):
             k1, k2, k3, k4 = K[0], K[1], K[2], K[3]
+            two = cast_like(2.0, x)
             for j in range(out.shape[0]):
-                out[j] = x[j] + h6 * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
+                out[j] = x[j] + h6 * (k1[j] + two * k2[j] + two * k3[j] + k4[j])
         return impl1
 
     def impl2(out, x, h6, K):
+        two = cast_like(2.0, x)
         for c in range(out.shape[0]):
             for j in range(out.shape[1]):
-                out[c, j] = x[c, j] + h6 * (K[0, c, j] + 2.0 * K[1, c, j] + 2.0 * K[2, c, j] + K[3, c, j])
+                out[c, j] = x[c, j] + h6 * (K[0, c, j] + two * K[1, c, j] + two * K[2, c, j] + K[3, c, j])
     return impl2
 
 
@@ -119,12 +124,12 @@ def rk_stepper(deriv):
                 x_s, t_s = x, t
             else:  # RK4 stages 2-4: x + (a_{s,s-1} h) k_{s-1} at t + c_s h, c_s = a_{s,s-1}
                 a = RK4_SUBDIAGONAL[s - 1]
-                stage_state(xs, x, a * h, K[s - 1])
+                stage_state(xs, x, cast_like(a * h, x), K[s - 1])
                 x_s, t_s = xs, t + a * h
             deriv(ctx, s, t_s, x_s, K[s])
         if stages == EULER_STAGES:  # b = (1,)
-            stage_state(x_out, x, h, K[0])
+            stage_state(x_out, x, cast_like(h, x), K[0])
         else:  # RK4: b = (1, 2, 2, 1)/6, written out (h/6 exactly, not the rounded b_s)
-            rk4_update(x_out, x, h / 6.0, K)
+            rk4_update(x_out, x, cast_like(h / 6.0, x), K)
 
     return rk_step

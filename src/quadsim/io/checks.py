@@ -66,7 +66,17 @@ def check_scenario(s: Any) -> None:
                                                f"got {sim.dt:g} s")
     if sim.duration / sim.dt > MAX_STEPS:
         raise KeyedValueError("simulation.dt", f"gives {sim.duration / sim.dt:.3g} steps, more than 5e7")
+    _check_precision(sim)
     check_run_size(s)
+
+
+def _check_precision(sim: Any) -> None:
+    """``simulation.precision = "float32"`` is a batch mode of the fixed-step integrators."""
+    from quadsim.integrate.tableau import FIXED_STEP  # local: it loads the integrate package
+
+    if sim.precision == "float32" and sim.integrator not in FIXED_STEP:
+        raise KeyedValueError("simulation.precision", f'"float32" needs a fixed-step integrator '
+                                                      f'({", ".join(FIXED_STEP)}), got integrator = "{sim.integrator}"')
 
 
 def _check_inertia(inertia: list) -> None:

@@ -116,7 +116,7 @@ class InputSpec(StrictModel):
 
 
 class SimulationSpec(StrictModel):
-    """``[simulation]``: horizon, step, integrator, attitude form, frame."""
+    """``[simulation]``: horizon, step, integrator, attitude form, frame, batch precision."""
 
     duration: Pos  # s
     dt: Pos = 0.001  # s
@@ -125,6 +125,10 @@ class SimulationSpec(StrictModel):
     frame: Literal["NED", "ENU"] = "NED"
     rtol: Annotated[float, Field(ge=RTOL_MIN, lt=1)] = 1e-10  # adaptive integrators only
     atol: Annotated[float, Field(ge=ATOL_MIN)] = 1e-12  # adaptive integrators only
+    # Float type of the open-loop batch kernel (quadsim.simulate_batch); absent = "float64", the only
+    # precision of every other path (absent rather than a default so that resolved scenarios and
+    # their hashes stay those of files written before the key existed).
+    precision: Literal["float64", "float32"] | None = None
 
 
 #: Units of the scenario's keys (indices left out), shown with bounds in error messages.

@@ -29,6 +29,7 @@ from quadsim.model.effects import (EP_FLAP, EP_FLAP_LAT, EP_GE, EP_GROUND, EP_GR
                                    wind_at)
 from quadsim.model.inputs import rotor_speed_and_rate
 from quadsim.model.plant import EulerPlant, QuatPlant
+from quadsim.model.precision import cast_like
 from quadsim.model.params import PV_DAMP, PV_DRAG, PV_G, PV_J, PV_JINV, PV_MASS, PV_SIZE
 from quadsim.model.rotation import rot9_from_euler, rot9_from_quat
 from quadsim.model.rotor_aero import rotor_aero_wrench_ep
@@ -142,10 +143,11 @@ def quaternion_rhs(u, v, w, q0, q1, q2, q3, p, q, r, T, tx, ty, tz, P, i) -> tup
     dx = R[0] * u + R[1] * v + R[2] * w  # p dot = R v_B
     dy = R[3] * u + R[4] * v + R[5] * w
     dz = R[6] * u + R[7] * v + R[8] * w
-    dq0 = 0.5 * (-p * q1 - q * q2 - r * q3)  # q dot = 1/2 Omega(w) q  (spec section 3)
-    dq1 = 0.5 * (p * q0 + r * q2 - q * q3)
-    dq2 = 0.5 * (q * q0 - r * q1 + p * q3)
-    dq3 = 0.5 * (r * q0 + q * q1 - p * q2)
+    half = cast_like(0.5, q0)  # the state's float type (float64, or float32 in a float32 batch)
+    dq0 = half * (-p * q1 - q * q2 - r * q3)  # q dot = 1/2 Omega(w) q  (spec section 3)
+    dq1 = half * (p * q0 + r * q2 - q * q3)
+    dq2 = half * (q * q0 - r * q1 + p * q3)
+    dq3 = half * (r * q0 + q * q1 - p * q2)
     du, dv, dw, dp, dq, dr = linear_and_angular(u, v, w, p, q, r, R, T, tx, ty, tz, P, i)
     return dx, dy, dz, du, dv, dw, dq0, dq1, dq2, dq3, dp, dq, dr
 

@@ -14,6 +14,8 @@ import math
 import numpy as np
 from numba import njit
 
+from quadsim.model.precision import cast_like
+
 #: 1 - |sin(pitch)| below which the attitude is treated as gimbal-locked in Euler extraction.
 GIMBAL_LOCK_TOL = 1e-12
 
@@ -52,11 +54,14 @@ def rot_from_euler(e: np.ndarray, R_WB: np.ndarray) -> None:
 
 @njit(cache=True, inline="always")  # inlined so that batch loops vectorise
 def rot9_from_quat(q0: float, q1: float, q2: float, q3: float) -> tuple:
-    """Rotation matrix of a unit quaternion, spec eq. 1.4, as a row-major 9-tuple (no allocation)."""
+    """Rotation matrix of a unit quaternion, spec eq. 1.4, as a row-major 9-tuple (no allocation).
+
+    Computed in the float type of ``q0`` (float64 or float32, :mod:`quadsim.model.precision`)."""
+    two = cast_like(2.0, q0)
     return (
-        q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, 2.0 * (q1 * q2 - q0 * q3), 2.0 * (q1 * q3 + q0 * q2),
-        2.0 * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, 2.0 * (q2 * q3 - q0 * q1),
-        2.0 * (q1 * q3 - q0 * q2), 2.0 * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3,
+        q0 * q0 + q1 * q1 - q2 * q2 - q3 * q3, two * (q1 * q2 - q0 * q3), two * (q1 * q3 + q0 * q2),
+        two * (q1 * q2 + q0 * q3), q0 * q0 - q1 * q1 + q2 * q2 - q3 * q3, two * (q2 * q3 - q0 * q1),
+        two * (q1 * q3 - q0 * q2), two * (q2 * q3 + q0 * q1), q0 * q0 - q1 * q1 - q2 * q2 + q3 * q3,
     )
 
 

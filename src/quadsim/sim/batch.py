@@ -9,6 +9,11 @@ Vehicles with the optional effects fly :func:`fly_effects_batch` instead: one ve
 (:func:`quadsim.integrate.fixed.integrate_effects`) with its own stacked inputs (effects tables and
 command table padded, each vehicle handed only its own rows), so each equals its single run to the
 bit; its trajectory lives only while it flies.
+
+The SoA kernel also runs in float32 (``precision="float32"``, scenario key ``simulation.precision``):
+the same compiled source specialised for float32 states, wrenches and parameters
+(:mod:`quadsim.model.precision`), for throughput over digits; its results are returned as float64
+arrays, and its accuracy against float64 is measured in ``docs/batch.md``.
 """
 
 from __future__ import annotations
@@ -28,6 +33,7 @@ from quadsim.model.dynamics import EffectsWork, body_wrench
 from quadsim.model.effects import stack_effects
 from quadsim.model.inputs import InputKind, rotor_speeds_at
 from quadsim.model.params import PV_SIZE
+from quadsim.model.precision import DEFAULT_PRECISION, PRECISIONS
 from quadsim.model.plant import Command, effects_plant_row, plant_arrays, rotor_inputs, stack_rotors
 from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
@@ -42,7 +48,8 @@ class BatchResult:
     ``final`` has one row per vehicle with the trajectory columns of
     :func:`quadsim.sim.result.column_names` at the vehicle's last good time; ``status`` holds
     :class:`~quadsim.integrate.status.RunStatus` codes; ``log`` (n_log, N, ncols) is present when
-    a log interval was requested.
+    a log interval was requested. Arrays are float64 whatever the ``precision`` (``"float64"`` or
+    ``"float32"``) the kernel computed in.
     """
 
     columns: tuple[str, ...]
@@ -51,6 +58,7 @@ class BatchResult:
     stop_time: np.ndarray = field(repr=False)
     log_t: np.ndarray | None = field(default=None, repr=False)
     log: np.ndarray | None = field(default=None, repr=False)
+    precision: str = DEFAULT_PRECISION
 
     @property
     def n(self) -> int:
@@ -63,8 +71,12 @@ class BatchResult:
 
 
 def integrate_batch_arrays(model: AttitudeModel, integrator: str, X0: np.ndarray, W: np.ndarray,
-                           P: np.ndarray, t_grid: np.ndarray, log_every: int = 0):
+                           P: np.ndarray, t_grid: np.ndarray, log_every: int = 0,
+                           precision: str = DEFAULT_PRECISION):
     """Array-level batch run (NED/FRD): the kernel call with its buffers.
+
+    The kernel computes in ``precision`` (``"float64"`` or ``"float32"``): ``X0``, ``W`` and ``P``
+    are rounded to it, the step lengths come from the float64 ``t_grid`` (each rounded once).
 
     Parameters
     ----------
@@ -80,22 +92,24 @@ def integrate_batch_arrays(model: AttitudeModel, integrator: str, X0: np.ndarray
     Returns
     -------
     (X, status, stop_step, LOG)
-        Final states (nx, N), status codes, stop steps (N,), decimated log (n_log, nx, N) or None.
+        Final states (nx, N), status codes, stop steps (N,), decimated log (n_log, nx, N) or None,
+        the states in ``precision``.
     """
-    X = np.ascontiguousarray(X0, dtype=np.float64).copy()
+    dtype = PRECISIONS[precision]
+    X = np.array(X0, dtype=dtype, order="C")  # a copy: the kernel overwrites it
     n = X.shape[1]
     n_steps = len(t_grid) - 1
     n_log = n_steps // log_every + 1 if log_every > 0 else 1
-    LOG = np.empty((n_log, X.shape[0], n if log_every > 0 else 1))
+    LOG = np.empty((n_log, X.shape[0], n if log_every > 0 else 1), dtype=dtype)
     status = np.empty(n, dtype=np.int64)
     stop = np.empty(n, dtype=np.int64)
-    integrate_batch(kernel_stages(FIXED_STEP[integrator]), int(model), X, np.ascontiguousarray(W, dtype=np.float64),
-                    np.ascontiguousarray(P, dtype=np.float64), np.ascontiguousarray(t_grid, dtype=np.float64), int(log_every), LOG,
+    integrate_batch(kernel_stages(FIXED_STEP[integrator]), int(model), X, np.ascontiguousarray(W, dtype=dtype),
+                    np.ascontiguousarray(P, dtype=dtype), np.ascontiguousarray(t_grid, dtype=np.float64), int(log_every), LOG,
                     status, stop)
     return X, status, stop, (LOG if log_every > 0 else None)
 
 
-def fly_batch(setups: Sequence[Setup], log_every: int = 0) -> BatchResult:
+def fly_batch(setups: Sequence[Setup], log_every: int = 0, precision: str = DEFAULT_PRECISION) -> BatchResult:
     """Fly N open-loop setups as one batch.
 
     The setups must share the grid, the fixed-step integrator, the attitude form, the frame and
@@ -111,6 +125,9 @@ def fly_batch(setups: Sequence[Setup], log_every: int = 0) -> BatchResult:
         The runs.
     log_every : int
         Keep every ``log_every``-th state (0: final states only).
+    precision : str
+        Float type of the SoA kernel, ``"float64"`` or ``"float32"`` (setups without effects only:
+        raises ValueError for a float32 batch with effects).
     """
     first = setups[0]
     n, n_rot = len(setups), first.plant.rotors.n
@@ -122,17 +139,22 @@ def fly_batch(setups: Sequence[Setup], log_every: int = 0) -> BatchResult:
     log_t = t[::log_every] if log_every > 0 else None
     log = np.empty((len(log_t), n, len(columns))) if log_every > 0 else None
     keys = [(bool(s.effects.on), bool(s.effects.motor_states)) for s in setups]
+    if precision != DEFAULT_PRECISION and any(on for on, _ in keys):
+        raise ValueError(f"precision {precision!r}: the batch with optional physics computes in float64 only")
     for key in dict.fromkeys(keys):
         idx = np.array([i for i, k in enumerate(keys) if k == key])
         group = [setups[i] for i in idx]
-        final[idx], status[idx], stop_time[idx], group_log = (_fly_effects if key[0] else _fly_plain)(group, log_every)
+        final[idx], status[idx], stop_time[idx], group_log = (_fly_effects(group, log_every) if key[0] else
+                                                              _fly_plain(group, log_every, precision))
         if log is not None:
             log[:, idx] = group_log
-    return BatchResult(columns=columns, final=final, status=status, stop_time=stop_time, log_t=log_t, log=log)
+    return BatchResult(columns=columns, final=final, status=status, stop_time=stop_time, log_t=log_t, log=log,
+                       precision=precision)
 
 
-def _fly_plain(setups: Sequence[Setup], log_every: int):
-    """The SoA kernel on setups without effects: (final, status, stop time, log (n_log, N, ncols) or None)."""
+def _fly_plain(setups: Sequence[Setup], log_every: int, precision: str):
+    """The SoA kernel on setups without effects: (final, status, stop time, log (n_log, N, ncols) or None),
+    float64 arrays whatever the kernel's ``precision``."""
     first = setups[0]
     model = first.model
     n = len(setups)
@@ -151,15 +173,15 @@ def _fly_plain(setups: Sequence[Setup], log_every: int):
         P[:, j] = params.pvec
         omega[j] = np.sqrt(w_sq)
     t = first.t_grid
-    X, status, stop, LOG = integrate_batch_arrays(model, first.integrator, X0, W, P, t, log_every)
+    X, status, stop, LOG = integrate_batch_arrays(model, first.integrator, X0, W, P, t, log_every, precision)
     frame = first.frame
     stop_time = t[stop]
-    final = trajectory_table(stop_time, np.ascontiguousarray(X.T), model, omega, frame)
+    final = trajectory_table(stop_time, np.ascontiguousarray(X.T, dtype=np.float64), model, omega, frame)
     log = None
     if LOG is not None:
         log_t = t[np.arange(LOG.shape[0]) * log_every]
-        log = np.stack([trajectory_table(np.full(n, log_t[r]), np.ascontiguousarray(LOG[r].T), model, omega, frame)
-                        for r in range(LOG.shape[0])])
+        log = np.stack([trajectory_table(np.full(n, log_t[r]), np.ascontiguousarray(LOG[r].T, dtype=np.float64), model,
+                                         omega, frame) for r in range(LOG.shape[0])])
     return final, status, stop_time, log
 
 
