@@ -90,6 +90,33 @@ def case_open_loop_rk4(n: int, steps: int, repeats: int) -> tuple[float, str]:
         "batch kernel, final states only"
 
 
+def case_open_loop_rk4_float32(n: int, steps: int, repeats: int) -> tuple[float, str]:
+    """The batch of :func:`case_open_loop_rk4` in float32 (``simulation.precision = "float32"``).
+
+    Its row's ratio is against the float64 row (another process, same invocation); the note adds
+    the ratio of the two timed alternately in this process (the median of per-pair ratios), which
+    a loaded machine disturbs less.
+    """
+    from quadsim.model.state import AttitudeModel
+    from quadsim.sim.batch import integrate_batch_arrays
+
+    X0, W, P, _, _ = _hover_arrays(n)
+    t_grid = np.arange(steps + 1) * 1e-3
+    runs = {p: (lambda p=p: integrate_batch_arrays(AttitudeModel.QUATERNION, "rk4", X0, W, P, t_grid, 0, p))
+            for p in ("float64", "float32")}
+    times = {p: [] for p in runs}
+    for p, fn in runs.items():
+        fn()  # warm-up: compilation (cached on disk) and first touch
+    for _ in range(repeats):
+        for p, fn in runs.items():
+            t0 = time.perf_counter()
+            fn()
+            times[p].append(time.perf_counter() - t0)
+    paired = statistics.median(a / b for a, b in zip(times["float64"], times["float32"]))
+    return statistics.median(times["float32"]), (f"float32 batch kernel, final states only; {paired:.2f}x float64 "
+                                                 "timed alternately in this process")
+
+
 #: Closed-loop cases: the Crazyflie figure-8 scenarios (1 kHz physics, 500 Hz control).
 CLOSED_LOOP_SCENARIO = {"pid": "figure8-pid", "geometric": "figure8-geometric"}
 #: The effects of the closed-loop effects case: first-order motors, a 2 m/s wind with a step and a
@@ -244,6 +271,7 @@ CASES = {
     "circle_quadsim": case_circle_quadsim,
     "circle_rotorpy": case_circle_rotorpy,
     "open_loop_rk4": case_open_loop_rk4,
+    "open_loop_rk4_float32": case_open_loop_rk4_float32,
     "closed_loop_pid": lambda n, s, r: case_closed_loop("pid", n, s, r),
     "closed_loop_geometric": lambda n, s, r: case_closed_loop("geometric", n, s, r),
     "closed_loop_pid_per_vehicle": lambda n, s, r: case_closed_loop("pid", n, s, r, per_vehicle=True),
@@ -357,6 +385,7 @@ def run(quick: bool = False, progress=None) -> list[Row]:
     plan = [
         ("open_loop_rk4", 1, 200_000 if quick else 2_000_000),
         ("open_loop_rk4", big, 20 if quick else 100),
+        ("open_loop_rk4_float32", big, 20 if quick else 100),
         ("closed_loop_pid", 1, 20_000 if quick else 200_000),
         ("closed_loop_pid_per_vehicle", big, 20 if quick else 100),
         ("closed_loop_pid", big, 20 if quick else 100),
@@ -390,8 +419,10 @@ def run(quick: bool = False, progress=None) -> list[Row]:
 
 
 def format_table(rows: list[Row]) -> str:
-    """The table `quadsim bench` prints, with each open-loop row's fraction of the C reference."""
+    """The table `quadsim bench` prints, with each open-loop row's fraction of the C reference and the
+    float32 batch's ratio to the float64 batch."""
     ref = {r.n_vehicles: r.vehicle_steps_per_s for r in rows if r.case.startswith("c_reference")}
+    float64 = {r.n_vehicles: r.vehicle_steps_per_s for r in rows if r.case == "open_loop_rk4"}
     plain = {r.n_vehicles: r.vehicle_steps_per_s for r in rows if r.case == "closed_loop_pid"}
     rtf = {r.case: r.steps * (1e-3 if r.case == "circle_quadsim" else 1e-2) / r.seconds
            for r in rows if r.case.startswith("circle_") and r.seconds == r.seconds}
@@ -402,6 +433,8 @@ def format_table(rows: list[Row]) -> str:
         ratio = ""
         if r.case == "open_loop_rk4" and r.n_vehicles in ref:
             ratio = f"{r.vehicle_steps_per_s / ref[r.n_vehicles]:.2f}x C reference; "
+        if r.case == "open_loop_rk4_float32" and r.n_vehicles in float64:
+            ratio = f"{r.vehicle_steps_per_s / float64[r.n_vehicles]:.2f}x the float64 batch (goal >= 1.7x); "
         base = next((b for b in rows if b.case == f"{r.case}_per_vehicle" and b.n_vehicles == r.n_vehicles), None)
         if base is not None and base.seconds == base.seconds and r.seconds == r.seconds:
             ratio = f"{base.seconds / r.seconds:.2f}x one vehicle per thread; "

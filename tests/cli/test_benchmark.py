@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 
-from quadsim.benchmark import _run_child, write_json
+from quadsim.benchmark import _run_child, format_table, write_json
 
 
 def test_a_case_runs_in_its_own_process_and_a_failure_is_a_row_note(tmp_path):
@@ -16,3 +16,12 @@ def test_a_case_runs_in_its_own_process_and_a_failure_is_a_row_note(tmp_path):
     data = json.loads(write_json(rows, tmp_path / "rows.json").read_text())
     assert [d["case"] for d in data] == ["open_loop_rk4", "no_such_case"]
     assert data[1]["seconds"] is None and data[0]["steps"] == 2000
+
+
+def test_the_float32_batch_row_has_its_ratio_to_the_float64_batch():
+    rows = [_run_child("open_loop_rk4", 300, 20, 1), _run_child("open_loop_rk4_float32", 300, 20, 1)]
+    assert rows[1].seconds > 0 and "timed alternately in this process" in rows[1].note
+    line = format_table(rows).splitlines()[-1]
+    assert line.startswith("open_loop_rk4_float32")
+    ratio = rows[1].vehicle_steps_per_s / rows[0].vehicle_steps_per_s
+    assert f"{ratio:.2f}x the float64 batch (goal >= 1.7x); " in line

@@ -97,6 +97,12 @@ def guarded_step(stages: int, model: int, h: float, x: np.ndarray, W: np.ndarray
     stops: ``alive`` False, its code in ``status``, ``step`` in ``stop_step`` and its last good state
     (the state before this step) in ``X[:, i0 + j]``, as a single run's last row. ``scratch`` is
     ``(K, xs, good)``. Returns how many vehicles stopped.
+
+    The check is vectorised across the block: the state sums (each in the single run's order,
+    component 0 first, so the same sums to the bit) go into a row of ``K`` (the stage derivatives
+    are dead after the step), then one branch-free pass flags the block; only a flagged block runs
+    the per-vehicle loop. A per-vehicle loop alone cost ~10 ns per vehicle-step (measured), a
+    quarter of a float32 RK4 step.
     """
     K, xs, good = scratch
     nx, nb = x.shape
@@ -104,14 +110,25 @@ def guarded_step(stages: int, model: int, h: float, x: np.ndarray, W: np.ndarray
         for j in range(nb):
             good[c, j] = x[c, j]
     block_step(stages, model, h, x, W, P, i0, K, xs)
+    sums = K[0, 0]
+    for j in range(nb):
+        sums[j] = x[0, j]  # = 0 + x[0, j]: the single run's sum starts from zero
+    for c in range(1, nx):
+        for j in range(nb):
+            sums[j] += x[c, j]
+    flagged = False
+    for j in range(nb):  # branch-free: | of the per-vehicle tests
+        flagged |= alive[j] & ~(abs(sums[j]) < math.inf)
+    if model != QUAT_CODE:
+        for j in range(nb):
+            flagged |= alive[j] & (math.cos(x[I_PITCH, j]) < EULER_COS_PITCH_MIN)
     stopped = 0
+    if not flagged:
+        return stopped
     for j in range(nb):
         if alive[j]:
-            s = cast_like(0.0, x)  # in the state's type: float64 promotion would slow a float32 batch
-            for c in range(nx):
-                s += x[c, j]
             code = _COMPLETED
-            if not math.isfinite(s):
+            if not math.isfinite(sums[j]):
                 code = _DIVERGED
             elif model != QUAT_CODE and math.cos(x[I_PITCH, j]) < EULER_COS_PITCH_MIN:
                 code = _SINGULAR
