@@ -183,6 +183,15 @@ def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np
         xs = np.empty((nx, nb), X.dtype)
         K = np.empty((4, nx, nb), X.dtype)
         alive = np.ones(nb, dtype=np.bool_)
+        Pb = np.empty((P.shape[0], nb), P.dtype)  # the block's own columns: no cache-set conflicts
+        Wb = np.empty((W.shape[0], nb), W.dtype)  # between the rows of P and W (N a multiple of 1024)
+        for c in range(P.shape[0]):
+            for j in range(nb):
+                Pb[c, j] = P[c, i0 + j]
+        for c in range(W.shape[0]):
+            for j in range(nb):
+                Wb[c, j] = W[c, i0 + j]
+        Xb, status_b, stop_b = X[:, i0:i0 + nb], status[i0:i0 + nb], stop_step[i0:i0 + nb]
         for c in range(nx):
             for j in range(nb):
                 x[c, j] = X[c, i0 + j]
@@ -197,8 +206,8 @@ def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np
         for step in range(n_steps):
             if n_alive == 0:
                 break
-            n_alive -= guarded_step(stages, model, t_grid[step + 1] - t_grid[step], x, W, P, i0, (K, xs, last),
-                                    alive, X, status, stop_step, step)
+            n_alive -= guarded_step(stages, model, t_grid[step + 1] - t_grid[step], x, Wb, Pb, 0, (K, xs, last),
+                                    alive, Xb, status_b, stop_b, step)
             if log_every > 0 and (step + 1) % log_every == 0:
                 r = (step + 1) // log_every
                 for c in range(nx):
