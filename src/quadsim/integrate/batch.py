@@ -2,7 +2,10 @@
 
 Layout: states ``X[k, i]`` (state component k of vehicle i), parameters ``P[k, i]`` (the packed
 vector of :mod:`quadsim.model.params`, one column per vehicle), body wrenches ``W[k, i]``.
-Vehicles are processed in blocks of :data:`BLOCK` that stay in cache for the whole run; the
+Vehicles are processed in blocks of :data:`BLOCK` float64 vehicles (the same bytes in float32:
+twice the vehicles) that stay in cache for the whole run, each with its own contiguous copy of its
+columns of ``P`` and ``W`` (read in place, the 30 rows of the big arrays cost a float32 batch
+more than half its speed at 100,000 vehicles, measured); the
 inner loops run over the vehicles of a block with unit stride and call the scalar dynamics core
 (:func:`quadsim.model.dynamics.quaternion_rhs`, the one implementation), so the compiler can
 vectorise them across vehicles (AVX2 / AVX-512). Blocks are spread over the cores with
@@ -11,6 +14,9 @@ vectorise them across vehicles (AVX2 / AVX-512). Blocks are spread over the core
 Each vehicle's arithmetic is that of the single-vehicle kernel (:func:`quadsim.integrate.fixed.integrate_fixed`),
 so a batch of N equals N single runs (tested): both take their stages from
 :func:`quadsim.integrate.rk.rk_step`.
+
+The kernels are generic over the float type of ``X``, ``W`` and ``P`` (float64, or float32 for
+``simulation.precision = "float32"``): see :mod:`quadsim.model.precision`.
 """
 
 from __future__ import annotations
@@ -43,7 +49,7 @@ _FLAGS = dict(cache=True, error_model="numpy")
 _COMPLETED = int(RunStatus.COMPLETED)
 _DIVERGED = int(RunStatus.DIVERGED)
 _SINGULAR = int(RunStatus.SINGULAR)
-BLOCK = 64  # vehicles per block: 64 x (13 states x 6 arrays) x 8 B = 40 KiB, inside L2
+BLOCK = 64  # float64 vehicles per block: 64 x (13 states x 6 arrays + 30 rows of P, W) x 8 B = 54 KiB, inside L2
 
 
 @njit(**_FLAGS)
