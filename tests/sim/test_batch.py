@@ -67,3 +67,17 @@ def test_batch_refuses_mixed_settings():
     b = quadsim.load_scenario(b.to_dict(), ["simulation.dt=0.001"])
     with pytest.raises(quadsim.ScenarioError, match=r"scenarios\[1\]\.simulation\.dt"):
         simulate_batch([a, b])
+
+
+def test_batch_stops_a_vehicle_at_the_euler_singularity_as_its_single_run():
+    scenarios = _random_scenarios(3, np.random.default_rng(4), "euler")
+    pitching = quadsim.load_scenario({"vehicle": {"preset": "os4"}, "input": {"hover": True},
+                                      "initial": {"angular_velocity": [0.0, 20.0, 0.0]},  # pitch 90 deg at 0.08 s
+                                      "simulation": {"duration": 1.0, "dt": 0.002, "attitude_model": "euler"}})
+    batch = simulate_batch([scenarios[0], pitching, scenarios[2]])
+    single = quadsim.simulate(pitching)
+    assert single.status is RunStatus.SINGULAR and batch.status[1] == RunStatus.SINGULAR
+    assert batch.stop_time[1] == single.t[-1]
+    np.testing.assert_array_equal(batch.final[1], single.data[-1])
+    for j in (0, 2):
+        assert batch.status[j] == int(quadsim.simulate(scenarios[j]).status)
