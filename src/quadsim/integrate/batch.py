@@ -30,7 +30,6 @@ from numba import njit, prange
 from quadsim.integrate.rk import rk_stepper
 from quadsim.integrate.status import RunStatus
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN, euler_rhs, quaternion_rhs
-from quadsim.model.precision import cast_like
 from quadsim.model.state import (I_EULER, I_PITCH, I_Q, I_V, I_W_EULER, I_W_QUAT, NX_EULER, NX_QUAT,
                                  QUAT_CODE)
 

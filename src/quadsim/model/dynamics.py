@@ -137,7 +137,8 @@ def quaternion_rhs(u, v, w, q0, q1, q2, q3, p, q, r, T, tx, ty, tz, P, i) -> tup
         \dot{\mathbf q}=\tfrac12\,\mathbf q\otimes(0,\boldsymbol\omega),
 
     with :math:`\dot{\mathbf v}_B, \dot{\boldsymbol\omega}` from :func:`linear_and_angular`.
-    The position does not enter; returns the 13 derivatives in state order.
+    The position does not enter; returns the 13 derivatives in state order, in the float type of
+    the inputs (float64, or float32 in a float32 batch: :mod:`quadsim.model.precision`).
     """
     R = rot9_from_quat(q0, q1, q2, q3)
     dx = R[0] * u + R[1] * v + R[2] * w  # p dot = R v_B

@@ -104,8 +104,8 @@ def integrate_batch_arrays(model: AttitudeModel, integrator: str, X0: np.ndarray
     status = np.empty(n, dtype=np.int64)
     stop = np.empty(n, dtype=np.int64)
     integrate_batch(kernel_stages(FIXED_STEP[integrator]), int(model), X, np.ascontiguousarray(W, dtype=dtype),
-                    np.ascontiguousarray(P, dtype=dtype), np.ascontiguousarray(t_grid, dtype=np.float64), int(log_every), LOG,
-                    status, stop)
+                    np.ascontiguousarray(P, dtype=dtype), np.ascontiguousarray(t_grid, dtype=np.float64),
+                    int(log_every), LOG, status, stop)
     return X, status, stop, (LOG if log_every > 0 else None)
 
 
