@@ -2,7 +2,10 @@
 
 Layout: states ``X[k, i]`` (state component k of vehicle i), parameters ``P[k, i]`` (the packed
 vector of :mod:`quadsim.model.params`, one column per vehicle), body wrenches ``W[k, i]``.
-Vehicles are processed in blocks of :data:`BLOCK` that stay in cache for the whole run; the
+Vehicles are processed in blocks of :data:`BLOCK` float64 vehicles (the same bytes in float32:
+twice the vehicles) that stay in cache for the whole run, each with its own contiguous copy of its
+columns of ``P`` and ``W`` (read in place, the 30 rows of the big arrays cost a float32 batch
+more than half its speed at 100,000 vehicles, measured); the
 inner loops run over the vehicles of a block with unit stride and call the scalar dynamics core
 (:func:`quadsim.model.dynamics.quaternion_rhs`, the one implementation), so the compiler can
 vectorise them across vehicles (AVX2 / AVX-512). Blocks are spread over the cores with
@@ -11,6 +14,9 @@ vectorise them across vehicles (AVX2 / AVX-512). Blocks are spread over the core
 Each vehicle's arithmetic is that of the single-vehicle kernel (:func:`quadsim.integrate.fixed.integrate_fixed`),
 so a batch of N equals N single runs (tested): both take their stages from
 :func:`quadsim.integrate.rk.rk_step`.
+
+The kernels are generic over the float type of ``X``, ``W`` and ``P`` (float64, or float32 for
+``simulation.precision = "float32"``): see :mod:`quadsim.model.precision`.
 """
 
 from __future__ import annotations
@@ -42,7 +48,7 @@ _FLAGS = dict(cache=True, error_model="numpy")
 _COMPLETED = int(RunStatus.COMPLETED)
 _DIVERGED = int(RunStatus.DIVERGED)
 _SINGULAR = int(RunStatus.SINGULAR)
-BLOCK = 64  # vehicles per block: 64 x (13 states x 6 arrays) x 8 B = 40 KiB, inside L2
+BLOCK = 64  # float64 vehicles per block: 64 x (13 states x 6 arrays + 30 rows of P, W) x 8 B = 54 KiB, inside L2
 
 
 @njit(**_FLAGS)
@@ -96,6 +102,12 @@ def guarded_step(stages: int, model: int, h: float, x: np.ndarray, W: np.ndarray
     stops: ``alive`` False, its code in ``status``, ``step`` in ``stop_step`` and its last good state
     (the state before this step) in ``X[:, i0 + j]``, as a single run's last row. ``scratch`` is
     ``(K, xs, good)``. Returns how many vehicles stopped.
+
+    The check is vectorised across the block: the state sums (each in the single run's order,
+    component 0 first, so the same sums to the bit) go into a row of ``K`` (the stage derivatives
+    are dead after the step), then one branch-free pass flags the block; only a flagged block runs
+    the per-vehicle loop. A per-vehicle loop alone cost ~10 ns per vehicle-step (measured), a
+    quarter of a float32 RK4 step.
     """
     K, xs, good = scratch
     nx, nb = x.shape
@@ -103,14 +115,25 @@ def guarded_step(stages: int, model: int, h: float, x: np.ndarray, W: np.ndarray
         for j in range(nb):
             good[c, j] = x[c, j]
     block_step(stages, model, h, x, W, P, i0, K, xs)
+    sums = K[0, 0]
+    for j in range(nb):
+        sums[j] = x[0, j]  # = 0 + x[0, j]: the single run's sum starts from zero
+    for c in range(1, nx):
+        for j in range(nb):
+            sums[j] += x[c, j]
+    flagged = False
+    for j in range(nb):  # branch-free: | of the per-vehicle tests
+        flagged |= alive[j] & ~(abs(sums[j]) < math.inf)
+    if model != QUAT_CODE:
+        for j in range(nb):
+            flagged |= alive[j] & (math.cos(x[I_PITCH, j]) < EULER_COS_PITCH_MIN)
     stopped = 0
+    if not flagged:
+        return stopped
     for j in range(nb):
         if alive[j]:
-            s = 0.0
-            for c in range(nx):
-                s += x[c, j]
             code = _COMPLETED
-            if not math.isfinite(s):
+            if not math.isfinite(sums[j]):
                 code = _DIVERGED
             elif model != QUAT_CODE and math.cos(x[I_PITCH, j]) < EULER_COS_PITCH_MIN:
                 code = _SINGULAR
@@ -155,15 +178,25 @@ def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np
     """
     nx, n = X.shape
     n_steps = t_grid.shape[0] - 1
-    n_blocks = (n + BLOCK - 1) // BLOCK
+    block = BLOCK * 8 // X.itemsize  # the same bytes per block: 64 float64 or 128 float32 vehicles
+    n_blocks = (n + block - 1) // block
     for b in prange(n_blocks):
-        i0 = b * BLOCK
-        nb = min(BLOCK, n - i0)
-        x = np.empty((nx, nb))
-        last = np.empty((nx, nb))
-        xs = np.empty((nx, nb))
-        K = np.empty((4, nx, nb))
+        i0 = b * block
+        nb = min(block, n - i0)
+        x = np.empty((nx, nb), X.dtype)
+        last = np.empty((nx, nb), X.dtype)
+        xs = np.empty((nx, nb), X.dtype)
+        K = np.empty((4, nx, nb), X.dtype)
         alive = np.ones(nb, dtype=np.bool_)
+        Pb = np.empty((P.shape[0], nb), P.dtype)  # the block's own columns: no cache-set conflicts
+        Wb = np.empty((W.shape[0], nb), W.dtype)  # between the rows of P and W (N a multiple of 1024)
+        for c in range(P.shape[0]):
+            for j in range(nb):
+                Pb[c, j] = P[c, i0 + j]
+        for c in range(W.shape[0]):
+            for j in range(nb):
+                Wb[c, j] = W[c, i0 + j]
+        Xb, status_b, stop_b = X[:, i0:i0 + nb], status[i0:i0 + nb], stop_step[i0:i0 + nb]
         for c in range(nx):
             for j in range(nb):
                 x[c, j] = X[c, i0 + j]
@@ -178,8 +211,8 @@ def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np
         for step in range(n_steps):
             if n_alive == 0:
                 break
-            n_alive -= guarded_step(stages, model, t_grid[step + 1] - t_grid[step], x, W, P, i0, (K, xs, last),
-                                    alive, X, status, stop_step, step)
+            n_alive -= guarded_step(stages, model, t_grid[step + 1] - t_grid[step], x, Wb, Pb, 0, (K, xs, last),
+                                    alive, Xb, status_b, stop_b, step)
             if log_every > 0 and (step + 1) % log_every == 0:
                 r = (step + 1) // log_every
                 for c in range(nx):
