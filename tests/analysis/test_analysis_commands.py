@@ -137,3 +137,35 @@ def test_register_adds_subcommands_to_a_parser():
     assert args.command == "linearize" and callable(args.handler) and args.at == "climb:1"
     for name in ("equations", "trim"):
         assert callable(p.parse_args([name, "--vehicle", "os4"]).handler)
+
+
+@pytest.mark.parametrize("at, extra, label", [
+    ("forward:5", ["--heading-deg", "0"], "forward 5 m/s, heading 0 deg"),
+    ("forward:5", ["--heading-deg", "30"], "forward 5 m/s, heading 30 deg"),
+    ("turn:0.5", ["--speed", "1"], "turn 0.5 rad/s at 1 m/s"),
+])
+def test_enu_trim_label_is_in_the_asked_frame(capsys, at, extra, label):
+    """The heading and turn rate that label a trim are the ones asked for, in the frame asked in
+    (ENU heading 0 = east once printed as 'heading 90 deg [ENU]', an ENU turn:0.5 as 'turn -0.5')."""
+    code, out, _ = run(capsys, "trim", "--vehicle", "crazyflie2", "--frame", "ENU", "--at", at, *extra,
+                       "--format", "json")
+    assert code == 0
+    assert json.loads(out)["at"] == label
+    code, out, _ = run(capsys, "linearize", "--vehicle", "crazyflie2", "--frame", "ENU", "--at", at, *extra)
+    assert code == 0 and out.startswith(f"linear model at {label} [ENU]")
+
+
+def test_enu_trim_error_names_the_asked_heading(capsys):
+    code, _, err = run(capsys, "trim", "--vehicle", "os4", "--frame", "ENU", "--at", "forward:30",
+                       "--set", "vehicle.linear_drag=[0.25,0.3,0.4]", "--omega-max", "250")
+    assert code == 2 and err.startswith("quadsim: error: --omega-max: forward 30 m/s, heading 0 deg needs "), err
+
+
+@pytest.mark.parametrize("at", ["hover", "climb:1"])
+@pytest.mark.parametrize("frame", ["NED", "ENU"])
+def test_default_yaw_is_zero_in_the_asked_frame(capsys, at, frame):
+    """Without --yaw-deg a hover or a climb has yaw 0 in the frame the angles are read in (ENU
+    hover once came out at yaw 90 deg, NED's 0, unlike forward flight's default in ENU)."""
+    code, out, _ = run(capsys, "trim", "--vehicle", "os4", "--frame", frame, "--at", at, "--format", "json")
+    assert code == 0
+    assert json.loads(out)["states"]["yaw"] == pytest.approx(0.0, abs=1e-15)

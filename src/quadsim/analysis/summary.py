@@ -2,6 +2,7 @@
 
 * :func:`condition_in_frame` - a trim condition whose heading, yaw and turn rate are given in a
   scenario's frame (NED or ENU) -> the :class:`~quadsim.analysis.trim.TrimCondition` (NED).
+* :func:`condition_label` - the label of a trim condition in that frame.
 * :func:`trim_record`, :func:`format_trim` - an operating point as a JSON record or text.
 * :func:`linear_record`, :func:`format_linear_model` - a linear model (A, B, C, D, its trim,
   units, optional validity limits) as JSON, text tables, LaTeX or Markdown.
@@ -14,6 +15,7 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from typing import TYPE_CHECKING, Any
 
 from quadsim.analysis.linearize import state_in_frame
@@ -43,7 +45,7 @@ def condition_in_frame(maneuver: Maneuver, value: float, frame: str, *, speed: f
     heading_deg : float
         Direction of travel [deg] in ``frame``.
     yaw_deg : float, optional
-        Yaw [deg] in ``frame`` (default: the heading when moving, else 0).
+        Yaw [deg] in ``frame`` (default: the heading when moving horizontally, else 0 in ``frame``).
 
     Returns
     -------
@@ -53,17 +55,27 @@ def condition_in_frame(maneuver: Maneuver, value: float, frame: str, *, speed: f
     enu = frame == "ENU"
     heading = math.radians(heading_deg)
     yaw = None if yaw_deg is None else math.radians(yaw_deg)
+    if yaw is None and maneuver in (Maneuver.HOVER, Maneuver.CLIMB):
+        yaw = 0.0  # no heading to follow: yaw 0 in ``frame`` (nose east in ENU)
     if enu:  # spec 1.6: psi' = pi/2 - psi, so angles and yaw rates change sign about pi/2
         heading = math.pi / 2 - heading
         yaw = None if yaw is None else math.pi / 2 - yaw
     if maneuver is Maneuver.HOVER:
-        return TrimCondition(maneuver=maneuver, yaw=0.0 if yaw is None else yaw)
+        return TrimCondition(maneuver=maneuver, yaw=yaw)
     if maneuver is Maneuver.FORWARD:
         return TrimCondition(maneuver=maneuver, speed=value, heading=heading, yaw=yaw)
     if maneuver is Maneuver.CLIMB:
-        return TrimCondition(maneuver=maneuver, climb_rate=value, yaw=0.0 if yaw is None else yaw)
+        return TrimCondition(maneuver=maneuver, climb_rate=value, yaw=yaw)
     return TrimCondition(maneuver=maneuver, turn_rate=-value if enu else value, speed=speed,
                          heading=heading, yaw=yaw)
+
+
+def condition_label(cond: TrimCondition, frame: str) -> str:
+    """:attr:`TrimCondition.label` with the heading and turn rate read in ``frame`` (the inverse
+    of :func:`condition_in_frame`'s map: ENU heading pi/2 - heading, ENU turn rate -rate)."""
+    if frame != "ENU":
+        return cond.label
+    return replace(cond, heading=math.pi / 2 - cond.heading, turn_rate=-cond.turn_rate).label
 
 
 def json_text(rec: dict[str, Any]) -> str:
@@ -83,7 +95,7 @@ def trim_record(op: OperatingPoint, frame: str) -> dict[str, Any]:
     x = state_in_frame(op.x, Frame(frame))
     w = op.wrench.copy()
     w[1:4] = body_vectors(w[1:4], Frame(frame))
-    return {"at": op.condition.label, "frame": frame,
+    return {"at": condition_label(op.condition, frame), "frame": frame,
             "states": dict(zip(STATE_NAMES, map(float, x))),
             "inputs": dict(zip(WRENCH_NAMES, map(float, w))) | op.omega_dict(),
             "residual": op.residual, "nfev": op.nfev}
@@ -111,7 +123,7 @@ def linear_record(lm: LinearModel, op: OperatingPoint, frame: str, form: str, in
            "A": lm.A.tolist(), "B": lm.B.tolist(), "C": lm.C.tolist(), "D": lm.D.tolist(),
            "trim": {"states": dict(zip(lm.state_names, map(float, lm.x0))),
                     "inputs": dict(zip(lm.input_names, map(float, lm.u0)))},
-           "residual": op.residual, "at": op.condition.label, "frame": frame, "form": form,
+           "residual": op.residual, "at": condition_label(op.condition, frame), "frame": frame, "form": form,
            "input_kind": inputs, "motor_lag": motor_lag,
            "units": {"states": list(lm.state_units), "inputs": list(lm.input_units)}}
     if validity is not None:

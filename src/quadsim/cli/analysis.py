@@ -126,7 +126,7 @@ _TRIM_KEYS = {"speed": "--at", "climb_rate": "--at", "turn_rate": "--at", "hover
 
 
 def _solve_trim(args, params, frame):
-    from quadsim.analysis.summary import condition_in_frame
+    from quadsim.analysis.summary import condition_in_frame, condition_label
     from quadsim.analysis.trim import TrimError, trim
 
     if args.omega_max is not None and not args.omega_max > 0:
@@ -139,7 +139,9 @@ def _solve_trim(args, params, frame):
     try:
         return trim(params, cond, omega_max=args.omega_max, omega_min=args.omega_min)
     except TrimError as exc:
-        raise InputError(_TRIM_KEYS.get(exc.key, exc.key), exc.reason) from None
+        # the reason names the condition in NED; the user gave it in ``frame``
+        reason = exc.reason.replace(cond.label, condition_label(cond, frame))
+        raise InputError(_TRIM_KEYS.get(exc.key, exc.key), reason) from None
 
 
 def _emit(text: str, out: str | None) -> None:
