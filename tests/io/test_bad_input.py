@@ -265,6 +265,13 @@ CASES: dict[str, tuple[Any, list[str], str, list[str]]] = {
     "set-unknown-key": (BASE, ["--set", "simulation.dtt=0.01"], "simulation.dtt", ["did you mean 'dt'?"]),
     "set-negative": (BASE, ["--set", "vehicle.mass=-1"], "vehicle.mass", ["must be > 0 kg, got -1"]),
     "set-nan": (BASE, ["--set", "initial.attitude[1]=nan"], "initial.attitude[1]", ["finite", "nan"]),
+    # a start the Euler form cannot fly (it once ran one step and blamed |cos(pitch)| < 1e-6 even at 100 deg)
+    "euler-start-past-90": (sub('integrator = "rk4"', 'integrator = "rk4"\nattitude_model = "euler"',
+                                sub("attitude = [0, 0, 0]", "attitude_deg = [0, 100, 0]")), [],
+                            "initial.attitude_deg", ["pitch 100 deg", "attitude_model", "quaternion"]),
+    "euler-start-at-90": (sub('integrator = "rk4"', 'integrator = "rk4"\nattitude_model = "euler"'),
+                          ["--set", "initial.attitude=[0, -1.5707963267948966, 0]"], "initial.attitude",
+                          ["pitch -90 deg", "attitude_model"]),
 }
 
 

@@ -58,6 +58,7 @@ def check_scenario(s: Any) -> None:
     ini = s.initial
     if ini.attitude is not None and ini.attitude_deg is not None:
         raise KeyedValueError("initial.attitude_deg", "give either attitude (rad) or attitude_deg, not both")
+    _check_euler_start(s)
     _check_mode(s, n)
     check_physics(s, n)
     sim = s.simulation
@@ -67,6 +68,27 @@ def check_scenario(s: Any) -> None:
     if sim.duration / sim.dt > MAX_STEPS:
         raise KeyedValueError("simulation.dt", f"gives {sim.duration / sim.dt:.3g} steps, more than 5e7")
     check_run_size(s)
+
+
+def _check_euler_start(s: Any) -> None:
+    """The Euler form (spec 2) must start where it is defined: cos(pitch) >= 1e-6, i.e. |pitch| < 90 deg.
+
+    The integrators stop a run as ``singular`` once cos(pitch) falls below
+    :data:`~quadsim.model.dynamics.EULER_COS_PITCH_MIN`; a start already there (pitch +-90 deg, or
+    past it: ZYX pitch lies in [-90, 90] deg, spec 1.3) is bad input, not a run. The sign change of
+    pitch in ENU (spec 1.6) leaves cos(pitch) as it is.
+    """
+    from quadsim.model.dynamics import EULER_COS_PITCH_MIN  # local: it loads the model package
+
+    ini = s.initial
+    if s.simulation.attitude_model != "euler" or (ini.attitude is None and ini.attitude_deg is None):
+        return
+    key = "initial.attitude" if ini.attitude is not None else "initial.attitude_deg"
+    pitch = ini.attitude[1] if ini.attitude is not None else math.radians(ini.attitude_deg[1])
+    if math.cos(pitch) < EULER_COS_PITCH_MIN:
+        raise KeyedValueError(key, f"pitch {math.degrees(pitch):.6g} deg is at or past +-90 deg, where the Euler form "
+                                   '(simulation.attitude_model = "euler") is singular; give |pitch| < 90 deg or use '
+                                   'attitude_model = "quaternion"')
 
 
 def _check_inertia(inertia: list) -> None:
