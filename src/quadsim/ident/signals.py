@@ -11,7 +11,8 @@ the logged position (less noisy; the logged velocity estimate is a few per cent 
 Because the same linear filter acts on the measured and on the
 modelled side of each equation, its smoothing does not bias a linear fit; being symmetric, it
 adds no delay. ``edge`` [s] is cut at both ends, where the filter is one-sided; gaps are bridged by linear
-interpolation on the uniform grid.
+interpolation on the uniform grid. Samples before the first (after the last) at which every required
+channel is finite are left out.
 """
 
 from __future__ import annotations
@@ -111,6 +112,24 @@ def check_channels(flight) -> None:
                          f"{', '.join(REQUIRED)})")
 
 
+def _finite_span(flight) -> slice:
+    """The samples from the first to the last at which every :data:`REQUIRED` channel is finite.
+
+    Readers mark invalid samples NaN (PX4 flags the position invalid for the first seconds of a
+    flight): the smoothing filter's edge fits cannot take them, so the ends are cut; NaN samples
+    inside stay NaN and the estimators drop the rows they touch. ValueError naming the flight if
+    no such sample exists.
+    """
+    n = len(flight.t)
+    ok = np.ones(n, dtype=bool)
+    for c in REQUIRED:
+        ok &= np.all(np.isfinite(np.asarray(getattr(flight, c), dtype=float).reshape(n, -1)), axis=1)
+    idx = np.flatnonzero(ok)
+    if len(idx) == 0:
+        raise ValueError(f"flight {flight.name}: no sample where {', '.join(REQUIRED)} are all finite")
+    return slice(int(idx[0]), int(idx[-1]) + 1)
+
+
 def _resample(t: np.ndarray, x: np.ndarray, grid: np.ndarray) -> np.ndarray:
     x = np.asarray(x, dtype=float)
     if x.ndim == 1:
@@ -124,11 +143,14 @@ def flight_signals(flight, smoothing: Smoothing = Smoothing(), edge: float = 0.1
     Quaternion signs are made continuous before resampling; smoothed quaternions are renormalised.
     """
     check_channels(flight)
+    span = _finite_span(flight)
+    col = lambda a: None if a is None else np.asarray(a, dtype=float)[span]  # noqa: E731
+    flight = replace(flight, **{c: col(getattr(flight, c)) for c in ("t", *REQUIRED, "v_W", "motor_cmd", "vbat")})
     t = np.asarray(flight.t, dtype=float)
     dt = float(np.median(np.diff(t)))
     grid = t[0] + dt * np.arange(int(np.floor((t[-1] - t[0]) / dt)) + 1)
     q = np.array(flight.q_WB, dtype=float)
-    flip = np.concatenate([[1.0], np.sign(np.sum(q[1:] * q[:-1], axis=1))])
+    flip = np.concatenate([[1.0], np.nan_to_num(np.sign(np.sum(q[1:] * q[:-1], axis=1)))])
     q *= np.cumprod(np.where(flip == 0, 1.0, flip))[:, None]
     sm = smoothing
     p = _resample(t, flight.p_W, grid)
