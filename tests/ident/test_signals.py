@@ -42,3 +42,4 @@ def test_a_channel_never_finite_is_named(flight):
     p = np.full_like(np.asarray(flight.p_W, dtype=float), np.nan)
     with pytest.raises(ValueError, match=r"flight jana02: no sample where p_W, q_WB, w_B, f_B, omega are all finite"):
         flight_signals(replace(flight, p_W=p))
+

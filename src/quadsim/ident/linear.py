@@ -81,6 +81,8 @@ def fit_linear(A: np.ndarray, y: np.ndarray, names: tuple[str, ...], weights: np
     w = np.ones(len(y)) if weights is None else np.asarray(weights, dtype=float)
     Aw, yw = A * w[:, None], y * w
     n, k = A.shape
+    if n == 0:
+        raise ValueError(f"no samples to fit {', '.join(names)}")
     scale = np.linalg.norm(Aw, axis=0)
     scale[scale == 0] = 1.0
 

@@ -171,6 +171,9 @@ def trim_offset(sig: Signals, tables: dict[str, Any], preset: str, seconds: floa
     sub = Signals(**{k: (v[mask] if isinstance(v, np.ndarray) and len(v) == len(sig.t) else v)
                      for k, v in sig.__dict__.items()})
     S, flight = _stack([sub], 0.3)
+    if len(flight) == 0:
+        raise ValueError(f"flight {sig.name}: no usable sample in its first {seconds:g} s for the trim (rotor speeds "
+                         "below 30 % of their median or not finite): give --trim 0 or a longer --trim")
     v = tables["vehicle"]
     aero = tables.get("aero", {})
     A3, y3, names = moment_system(S, flight, 1, geo, float(v["thrust_coefficient"]), True)
