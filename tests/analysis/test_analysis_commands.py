@@ -95,6 +95,8 @@ def test_trim_beyond_rotor_limit_is_one_line_exit_2(capsys):
     (["trim", "--vehicle", "os4", "--at", "climb:-60", "--set", "vehicle.linear_drag=[0.2,0.2,0.3]"], "--at"),
     (["linearize", "--vehicle", "os4", "--set", "vehicle.mass=-1"], "vehicle.mass"),
     (["equations", "--numbers"], "--numbers"),
+    (["trim", "--vehicle", "os4", "--yaw-deg", "inf"], "--yaw-deg"),  # once an internal error (exit 1)
+    (["linearize", "--vehicle", "os4", "--at", "forward:2", "--yaw-deg", "nan"], "--yaw-deg"),
 ])
 def test_bad_input_one_line_exit_2(capsys, argv, key):
     code, out, err = run(capsys, *argv)

@@ -329,6 +329,8 @@ def _check_condition(cond: TrimCondition) -> None:
         value = getattr(cond, name)
         if not math.isfinite(value):
             raise TrimError(name, f"must be a finite number, got {value}")
+    if cond.yaw is not None and not math.isfinite(cond.yaw):
+        raise TrimError("yaw", f"must be a finite number, got {cond.yaw}")
     if cond.speed < 0:
         raise TrimError("speed", f"must be >= 0 m/s (use heading for the direction), got {cond.speed:g}")
     if cond.maneuver is Maneuver.HOVER and (cond.speed or cond.climb_rate or cond.turn_rate):

@@ -122,7 +122,8 @@ def _maneuver(text: str):
 
 #: The option that carries each key a TrimError names.
 _TRIM_KEYS = {"speed": "--at", "climb_rate": "--at", "turn_rate": "--at", "hover": "--at",
-              "omega_max": "--omega-max", "omega_min": "--omega-min", "heading": "--heading-deg"}
+              "omega_max": "--omega-max", "omega_min": "--omega-min", "heading": "--heading-deg",
+              "yaw": "--yaw-deg"}
 
 
 def _solve_trim(args, params, frame):
