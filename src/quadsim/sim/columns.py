@@ -35,6 +35,8 @@ def trajectory_table(t: np.ndarray, X: np.ndarray, model: AttitudeModel, omega: 
     if model is AttitudeModel.QUATERNION:
         Q_out = quaternions(Q, frame)
         E_out = eulers_from_quats(np.ascontiguousarray(Q_out))
+        for k in (0, 2):  # atan2 gives [-pi, pi]; roll and yaw lie in (-pi, pi] (spec 1.3), as the Euler form's
+            E_out[E_out[:, k] == -np.pi, k] = np.pi
     else:
         E_out = euler_angles(X[:, EULER], frame)
         E_out[:, 0] = wrap_angle(E_out[:, 0])
