@@ -21,6 +21,11 @@ def _run(args):
     (["identify", "LOG", "--mass", "-1", "-o", "OUT"], "--mass"),
     (["validate", "LOG", "--vehicle", "v.toml", "--horizons", "a,b"], "--horizons"),
     (["validate", "LOG", "--vehicle", "v.toml", "--stride", "0"], "--stride"),
+    # non-finite numbers: inf once ran the fit (LAPACK lines, 'SVD did not converge')
+    (["identify", "LOG", "--mass", "inf", "-o", "OUT"], "--mass"),
+    (["validate", "LOG", "--vehicle", "v.toml", "--stride", "inf"], "--stride"),
+    (["validate", "LOG", "--vehicle", "v.toml", "--trim", "inf"], "--trim"),
+    (["validate", "LOG", "--vehicle", "v.toml", "--horizons", "0.1,nan"], "--horizons"),
 ])
 def test_bad_input_is_one_line_and_exit_2(args, key, capsys, tmp_path):
     args = [str(tmp_path / a) if a in ("OUT", "nofile.bin") else a for a in args]

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import sys
 import time
 import warnings
@@ -62,8 +63,8 @@ def identify_command(args) -> int:
     from quadsim.flightlog import FlightLogError
     from quadsim.io.errors import ScenarioError
 
-    if not args.mass > 0:
-        return _error(f"--mass: must be > 0 kg, got {args.mass:g}")
+    if not 0 < args.mass < math.inf:
+        return _error(f"--mass: must be a finite number > 0 kg, got {args.mass:g}")
     try:
         flights = _read(args.logs)
     except (FlightLogError, OSError) as exc:
@@ -131,12 +132,12 @@ def validate_command(args) -> int:
         horizons = tuple(float(h) for h in args.horizons.split(",") if h)
     except ValueError:
         return _error(f"--horizons: expected numbers separated by commas, got '{args.horizons}'")
-    if not horizons or min(horizons) <= 0:
-        return _error("--horizons: give at least one horizon > 0 s")
-    if not args.stride > 0:
-        return _error(f"--stride: must be > 0 s, got {args.stride:g}")
-    if args.trim < 0:
-        return _error(f"--trim: must be >= 0 s, got {args.trim:g}")
+    if not horizons or not all(0 < h < math.inf for h in horizons):
+        return _error("--horizons: give at least one horizon, each a finite number > 0 s")
+    if not 0 < args.stride < math.inf:
+        return _error(f"--stride: must be a finite number > 0 s, got {args.stride:g}")
+    if not 0 <= args.trim < math.inf:
+        return _error(f"--trim: must be a finite number >= 0 s, got {args.trim:g}")
     vehicle = args.vehicle
     if vehicle.endswith(".toml") and not Path(vehicle).is_file():
         return _error(f"--vehicle: no such file '{vehicle}'")
