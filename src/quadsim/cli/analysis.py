@@ -19,7 +19,7 @@ from quadsim.cli import EXIT_OK, InputError, fail
 def _add_source(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", help="a scenario TOML file or a built-in name")
     p.add_argument("--vehicle", metavar="PRESET", help="use a vehicle preset instead of a scenario "
-                   "(crazyflie2, f450, os4)")
+                   "(crazyflie2, crazyflie21, f450, os4, hexacopter, octocopter, or a preset file NAME.toml)")
     p.add_argument("--frame", choices=("NED", "ENU"), help="axes with --vehicle (default NED; a scenario "
                    "uses its simulation.frame)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
