@@ -97,6 +97,11 @@ def test_trim_beyond_rotor_limit_is_one_line_exit_2(capsys):
     (["equations", "--numbers"], "--numbers"),
     (["trim", "--vehicle", "os4", "--yaw-deg", "inf"], "--yaw-deg"),  # once an internal error (exit 1)
     (["linearize", "--vehicle", "os4", "--at", "forward:2", "--yaw-deg", "nan"], "--yaw-deg"),
+    # options the condition does not use were once ignored without a word
+    (["trim", "--vehicle", "os4", "--at", "turn:0.5", "--speed", "1", "--yaw-deg", "30"], "--yaw-deg"),
+    (["trim", "--vehicle", "os4", "--at", "forward:5", "--speed", "3"], "--speed"),
+    (["trim", "--vehicle", "os4", "--at", "hover", "--heading-deg", "90"], "--heading-deg"),
+    (["linearize", "--vehicle", "os4", "--at", "climb:1", "--heading-deg", "45"], "--heading-deg"),
 ])
 def test_bad_input_one_line_exit_2(capsys, argv, key):
     code, out, err = run(capsys, *argv)

@@ -126,6 +126,20 @@ _TRIM_KEYS = {"speed": "--at", "climb_rate": "--at", "turn_rate": "--at", "hover
               "yaw": "--yaw-deg"}
 
 
+def _check_unused_options(args, maneuver) -> None:
+    """Refuse an option the condition has no use for, rather than ignore it."""
+    from quadsim.analysis.trim import Maneuver
+
+    if maneuver is Maneuver.TURN and args.yaw_deg is not None:
+        raise InputError("--yaw-deg", "a coordinated turn solves for its yaw (zero sideslip): leave --yaw-deg out")
+    if maneuver is not Maneuver.TURN and args.speed:
+        raise InputError("--speed", "only for --at turn:RATE (forward:SPEED carries its own speed), "
+                                    f"got {args.speed:g} m/s")
+    if maneuver in (Maneuver.HOVER, Maneuver.CLIMB) and args.heading_deg:
+        raise InputError("--heading-deg", f"only for forward flight and turns ({maneuver.value} has no horizontal "
+                                          f"track; its nose is --yaw-deg), got {args.heading_deg:g} deg")
+
+
 def _solve_trim(args, params, frame):
     from quadsim.analysis.summary import condition_in_frame, condition_label
     from quadsim.analysis.trim import TrimError, trim
@@ -135,6 +149,7 @@ def _solve_trim(args, params, frame):
     if args.speed < 0:
         raise InputError("--speed", f"must be >= 0 m/s, got {args.speed:g}")
     maneuver, number = _maneuver(args.at)
+    _check_unused_options(args, maneuver)
     cond = condition_in_frame(maneuver, number, frame, speed=args.speed, heading_deg=args.heading_deg,
                               yaw_deg=args.yaw_deg)
     try:
