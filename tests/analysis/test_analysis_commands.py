@@ -102,6 +102,9 @@ def test_trim_beyond_rotor_limit_is_one_line_exit_2(capsys):
     (["trim", "--vehicle", "os4", "--at", "forward:5", "--speed", "3"], "--speed"),
     (["trim", "--vehicle", "os4", "--at", "hover", "--heading-deg", "90"], "--heading-deg"),
     (["linearize", "--vehicle", "os4", "--at", "climb:1", "--heading-deg", "45"], "--heading-deg"),
+    (["trim", "--vehicle", "os4", "--omega-min", "nan"], "--omega-min"),  # once accepted without a word
+    (["trim", "--vehicle", "os4", "--omega-min", "-5"], "--omega-min"),
+    (["trim", "--vehicle", "os4", "--at", "turn:0.5", "--speed", "nan"], "--speed"),  # once blamed --at
 ])
 def test_bad_input_one_line_exit_2(capsys, argv, key):
     code, out, err = run(capsys, *argv)

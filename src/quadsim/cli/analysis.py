@@ -146,8 +146,10 @@ def _solve_trim(args, params, frame):
 
     if args.omega_max is not None and not args.omega_max > 0:
         raise InputError("--omega-max", f"must be > 0 rad/s, got {args.omega_max:g}")
-    if args.speed < 0:
-        raise InputError("--speed", f"must be >= 0 m/s, got {args.speed:g}")
+    if not 0 <= args.omega_min < math.inf:
+        raise InputError("--omega-min", f"must be a finite number >= 0 rad/s, got {args.omega_min:g}")
+    if not 0 <= args.speed < math.inf:
+        raise InputError("--speed", f"must be a finite number >= 0 m/s, got {args.speed:g}")
     maneuver, number = _maneuver(args.at)
     _check_unused_options(args, maneuver)
     cond = condition_in_frame(maneuver, number, frame, speed=args.speed, heading_deg=args.heading_deg,
