@@ -19,7 +19,7 @@ from quadsim.cli import EXIT_OK, InputError, fail
 def _add_source(p: argparse.ArgumentParser) -> None:
     p.add_argument("scenario", nargs="?", help="a scenario TOML file or a built-in name")
     p.add_argument("--vehicle", metavar="PRESET", help="use a vehicle preset instead of a scenario "
-                   "(crazyflie2, f450, os4)")
+                   "(crazyflie2, crazyflie21, f450, os4, hexacopter, octocopter, or a preset file NAME.toml)")
     p.add_argument("--frame", choices=("NED", "ENU"), help="axes with --vehicle (default NED; a scenario "
                    "uses its simulation.frame)")
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
@@ -122,24 +122,44 @@ def _maneuver(text: str):
 
 #: The option that carries each key a TrimError names.
 _TRIM_KEYS = {"speed": "--at", "climb_rate": "--at", "turn_rate": "--at", "hover": "--at",
-              "omega_max": "--omega-max", "omega_min": "--omega-min", "heading": "--heading-deg"}
+              "omega_max": "--omega-max", "omega_min": "--omega-min", "heading": "--heading-deg",
+              "yaw": "--yaw-deg"}
+
+
+def _check_unused_options(args, maneuver) -> None:
+    """Refuse an option the condition has no use for, rather than ignore it."""
+    from quadsim.analysis.trim import Maneuver
+
+    if maneuver is Maneuver.TURN and args.yaw_deg is not None:
+        raise InputError("--yaw-deg", "a coordinated turn solves for its yaw (zero sideslip): leave --yaw-deg out")
+    if maneuver is not Maneuver.TURN and args.speed:
+        raise InputError("--speed", "only for --at turn:RATE (forward:SPEED carries its own speed), "
+                                    f"got {args.speed:g} m/s")
+    if maneuver in (Maneuver.HOVER, Maneuver.CLIMB) and args.heading_deg:
+        raise InputError("--heading-deg", f"only for forward flight and turns ({maneuver.value} has no horizontal "
+                                          f"track; its nose is --yaw-deg), got {args.heading_deg:g} deg")
 
 
 def _solve_trim(args, params, frame):
-    from quadsim.analysis.summary import condition_in_frame
+    from quadsim.analysis.summary import condition_in_frame, condition_label
     from quadsim.analysis.trim import TrimError, trim
 
     if args.omega_max is not None and not args.omega_max > 0:
         raise InputError("--omega-max", f"must be > 0 rad/s, got {args.omega_max:g}")
-    if args.speed < 0:
-        raise InputError("--speed", f"must be >= 0 m/s, got {args.speed:g}")
+    if not 0 <= args.omega_min < math.inf:
+        raise InputError("--omega-min", f"must be a finite number >= 0 rad/s, got {args.omega_min:g}")
+    if not 0 <= args.speed < math.inf:
+        raise InputError("--speed", f"must be a finite number >= 0 m/s, got {args.speed:g}")
     maneuver, number = _maneuver(args.at)
+    _check_unused_options(args, maneuver)
     cond = condition_in_frame(maneuver, number, frame, speed=args.speed, heading_deg=args.heading_deg,
                               yaw_deg=args.yaw_deg)
     try:
         return trim(params, cond, omega_max=args.omega_max, omega_min=args.omega_min)
     except TrimError as exc:
-        raise InputError(_TRIM_KEYS.get(exc.key, exc.key), exc.reason) from None
+        # the reason names the condition in NED; the user gave it in ``frame``
+        reason = exc.reason.replace(cond.label, condition_label(cond, frame))
+        raise InputError(_TRIM_KEYS.get(exc.key, exc.key), reason) from None
 
 
 def _emit(text: str, out: str | None) -> None:
