@@ -16,7 +16,7 @@ from quadsim.model import effects as fxm
 from quadsim.model.effects import Effects
 from quadsim.model.inputs import InputKind, RotorCommand, throttle_to_command
 from quadsim.model.params import VehicleParams
-from quadsim.model.rotation import quat_from_euler, rot_from_euler
+from quadsim.model.rotation import quat_from_euler, rot9_from_euler
 from quadsim.assemble.sensors import TURBULENCE_STREAM, ground_z_ned, random_stream
 from quadsim.io.vehicle import build_rotors
 from quadsim.model.rotor import allocate
@@ -56,13 +56,15 @@ def initial_state(scenario, model: AttitudeModel) -> np.ndarray:
     p_W = world_vectors(np.array(ini.position, dtype=float), frame)
     v_W = world_vectors(np.array(ini.velocity, dtype=float), frame)
     w_B = body_vectors(np.array(ini.angular_velocity, dtype=float), frame)
-    R = np.empty((3, 3))
-    rot_from_euler(e, R)
+    # One-off conversions: the compiled functions' own source run by the interpreter (``py_func``, the
+    # same arithmetic), so assembling compiles nothing and a first run's compiling starts after it,
+    # in parallel (quadsim.sim.compile_ahead); compiled for this one call they cost about 0.5 s.
+    R = np.array(rot9_from_euler.py_func(float(e[0]), float(e[1]), float(e[2]))).reshape(3, 3)
     v_B = R.T @ v_W
     if model is AttitudeModel.QUATERNION:
         x = np.empty(NX_QUAT)
         q = np.empty(4)
-        quat_from_euler(e, q)
+        quat_from_euler.py_func(e, q)
         x[P_W], x[V_B], x[Q_WB], x[W_B_QUAT] = p_W, v_B, q, w_B
     else:
         x = np.empty(NX_EULER)

@@ -148,13 +148,15 @@ class Plan(NamedTuple):
 def open_loop_plan(setup: Setup) -> Plan:
     """The sampled open loop: the helper compiles the kernel
     (:func:`quadsim.integrate.fixed.integrate_sampled`: its callees are called in the order they are
-    typed, so it is one job), this process the post-processing and the quaternion renormalization
-    (typed last in the kernel), then waits for the kernel."""
+    typed, so it is one job), this process the post-processing (result table, rotor speeds of the
+    command table, the ENU quaternion map) and the quaternion renormalization (typed last in the
+    kernel), then waits for the kernel."""
     from numba import typeof, types
 
     from quadsim.integrate.fixed import integrate_sampled
+    from quadsim.model.inputs import rotor_speeds_sq_at
     from quadsim.model.plant import command_inputs, plant_inputs
-    from quadsim.model.rotation import normalize_quat
+    from quadsim.model.rotation import normalize_quat, quat_multiply
 
     i8 = types.int64
     p = setup.plant
@@ -164,6 +166,13 @@ def open_loop_plan(setup: Setup) -> Plan:
     here = post_processing_jobs(setup.model)
     if setup.model is AttitudeModel.QUATERNION:
         here.append((normalize_quat, (q,)))
+    # the result's rotor speeds (one compiled call over the table) and, in ENU, the quaternion frame
+    # map: compiled after the kernel otherwise, while the helper has nothing left to do
+    rows, n_rot = _arrays(2, (2, p.rotors.n))
+    here.append((rotor_speeds_sq_at, (rows, typeof(setup.command.times), typeof(setup.command.values), i8,
+                                      typeof(p.rotors.k_F), n_rot)))
+    if setup.frame is not Frame.NED:
+        here.append((quat_multiply, (q, q, q)))
     return Plan([(integrate_sampled, kernel)], here, 1)
 
 
