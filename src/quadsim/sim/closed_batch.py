@@ -275,10 +275,11 @@ def run_packed(arrays: dict[str, np.ndarray], t_grid: np.ndarray, integrator: st
     allocs = AllocationInputs(alloc, arrays["PALLOC"], arrays["W2MIN"], arrays["W2MAX"])
     if vectorised and not effects_on and not arrays["MOCAP_ROWS"].any():
         X = np.ascontiguousarray(arrays["X0"].T)
-        fly_closed_soa(stages, model, np.ascontiguousarray(arrays["PV"].T), np.ascontiguousarray(arrays["MIX"]), X,
-                       t_grid, n_sub, controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"].copy()), refs,
-                       bool(np.all(arrays["REFP"] == arrays["REFP"][0])), allocs,
-                       (np.empty((4, n)), out.OMF, out.status, out.last, out.FIG), logs, int(log_every))
+        shared_ref = bool(np.all(arrays["REFP"] == arrays["REFP"][0]))
+        fly_closed_soa((stages, model, n_sub, shared_ref, int(log_every)),
+                       (np.ascontiguousarray(arrays["PV"].T), np.ascontiguousarray(arrays["MIX"])), X, t_grid,
+                       controller_arrays(ctrl_kind, arrays["GAINS"], arrays["CS0"].copy()), refs, allocs,
+                       (np.empty((4, n)), out.OMF, out.status, out.last, out.FIG), logs)
         out.XF[:] = X.T
     else:
         plants = plant_arrays(model, arrays["PV"], arrays["MIX"])

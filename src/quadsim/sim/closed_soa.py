@@ -99,10 +99,12 @@ def figures_end(F: np.ndarray, j: int, rows: int, FIG: np.ndarray, v: int) -> No
 
 
 @njit(cache=True, error_model="numpy")
-def _fly_block(b: int, stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: np.ndarray, t_grid: np.ndarray,
-               n_sub: int, ctrls, refs, shared_ref: bool, allocs, W: np.ndarray, OMF: np.ndarray,
-               status: np.ndarray, last: np.ndarray, FIG: np.ndarray, logs, every: int) -> None:
-    """Fly block ``b`` of the vehicles (see :func:`fly_closed_soa`)."""
+def _fly_block(b: int, kinds: tuple, plant: tuple, X: np.ndarray, t_grid: np.ndarray, ctrls, refs, allocs, out,
+               logs) -> None:
+    """Fly block ``b`` of the vehicles (the arguments of :func:`fly_closed_soa`)."""
+    stages, model, n_sub, shared_ref, every = kinds
+    P, MIX = plant
+    W, OMF, status, last, FIG = out
     nx, n = X.shape
     n_steps = t_grid.shape[0] - 1
     n_rot = MIX.shape[2]
@@ -192,18 +194,20 @@ def no_logs(n_rot: int) -> ClosedLoopLog:
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def fly_closed_soa(stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: np.ndarray, t_grid: np.ndarray,
-                   n_sub: int, ctrls, refs, shared_ref: bool, allocs, out, logs, every: int) -> None:
+def fly_closed_soa(kinds: tuple, plant: tuple, X: np.ndarray, t_grid: np.ndarray, ctrls, refs, allocs, out,
+                   logs) -> None:
     """Fly N vehicles of the papers' plant closed loop, vectorised across vehicles.
 
     Parameters
     ----------
-    stages, model : int
-        :func:`~quadsim.integrate.rk.kernel_stages` of the tableau and the attitude form's code.
-    P : ndarray, shape (PV_SIZE, N)
-        Packed parameters, one column per vehicle.
-    MIX : ndarray, shape (N, 4, n_rot)
-        Mixers.
+    kinds : tuple
+        ``(stages, model, n_sub, shared_ref, every)``: :func:`~quadsim.integrate.rk.kernel_stages`
+        of the tableau, the attitude form's code, physics steps per control update, whether every
+        row of ``refs`` is the same reference (a Monte Carlo over vehicles on one trajectory: it is
+        evaluated once per step, not once per vehicle), and the log interval [steps] of ``logs``.
+    plant : tuple
+        ``(P, MIX)``: packed parameters (PV_SIZE, N), one column per vehicle, and the mixers
+        (N, 4, n_rot).
     X : ndarray, shape (nx, N)
         Initial states, overwritten with the final states (a vehicle that stopped keeps its last
         good state, as a single run's last row).
@@ -212,9 +216,6 @@ def fly_closed_soa(stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: n
     ctrls, refs, allocs
         Stacked controller inputs (their ``state`` (N, n_cs) updated in place), reference inputs
         and allocation inputs (row i: vehicle i).
-    shared_ref : bool
-        Every row of ``refs`` is the same reference (a Monte Carlo over vehicles on one
-        trajectory): it is evaluated once per step, not once per vehicle.
     out : tuple
         ``(W, OMF, status, last, FIG)``: scratch body wrenches (4, N); the last rotor speeds (N, n_rot)
         [rad/s]; RunStatus codes and last valid rows (N,); the figures (N, 4) of :data:`SOA_FIGURES`.
@@ -222,14 +223,16 @@ def fly_closed_soa(stages: int, model: int, P: np.ndarray, MIX: np.ndarray, X: n
         Stacked logs (``X`` (N, m, nx), ``REF`` (N, m, 4), ``OMEGA`` (N, m, n_rot), ``SAT`` (N, m);
         ``WCMD`` unused), ``m = n // every + 1``: row ``r`` of vehicle ``v`` is its row ``r * every``,
         filled over its valid rows; or :func:`no_logs`.
-    every : int
-        The log interval [steps] (1: every row).
     """
+    # the tuples are taken apart here and made again in the loop: a tuple unpacked in this function
+    # cannot enter the prange body whole (Numba's parfor lowering)
+    stages, model, n_sub, shared_ref, every = kinds
+    P, MIX = plant
     W, OMF, status, last, FIG = out
     n = X.shape[1]
     for k in range(4):
         for v in range(n):
             W[k, v] = 0.0
     for b in prange((n + BLOCK - 1) // BLOCK):
-        _fly_block(b, stages, model, P, MIX, X, t_grid, n_sub, ctrls, refs, shared_ref, allocs, W, OMF, status,
-                   last, FIG, logs, every)
+        _fly_block(b, (stages, model, n_sub, shared_ref, every), (P, MIX), X, t_grid, ctrls, refs, allocs,
+                   (W, OMF, status, last, FIG), logs)
