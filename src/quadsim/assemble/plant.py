@@ -44,6 +44,11 @@ def build_params(scenario) -> VehicleParams:
     )
 
 
+def _source(f):
+    """The Python function of a compiled function (``f`` itself with ``NUMBA_DISABLE_JIT=1``)."""
+    return getattr(f, "py_func", f)
+
+
 def initial_state(scenario, model: AttitudeModel) -> np.ndarray:
     """Initial state vector in NED/FRD for the chosen attitude form."""
     ini = scenario.initial
@@ -59,12 +64,12 @@ def initial_state(scenario, model: AttitudeModel) -> np.ndarray:
     # One-off conversions: the compiled functions' own source run by the interpreter (``py_func``, the
     # same arithmetic), so assembling compiles nothing and a first run's compiling starts after it,
     # in parallel (quadsim.sim.compile_ahead); compiled for this one call they cost about 0.5 s.
-    R = np.array(rot9_from_euler.py_func(float(e[0]), float(e[1]), float(e[2]))).reshape(3, 3)
+    R = np.array(_source(rot9_from_euler)(float(e[0]), float(e[1]), float(e[2]))).reshape(3, 3)
     v_B = R.T @ v_W
     if model is AttitudeModel.QUATERNION:
         x = np.empty(NX_QUAT)
         q = np.empty(4)
-        quat_from_euler.py_func(e, q)
+        _source(quat_from_euler)(e, q)
         x[P_W], x[V_B], x[Q_WB], x[W_B_QUAT] = p_W, v_B, q, w_B
     else:
         x = np.empty(NX_EULER)
