@@ -32,3 +32,20 @@ def test_angles_at_180_deg_are_pi_in_both_forms(attitude_deg, column, frame):
     assert quat[column] == math.pi and euler[column] == math.pi
     for angles in (quat, euler):
         assert -math.pi < angles[0] <= math.pi and -math.pi < angles[2] <= math.pi
+
+
+def test_motion_capture_euler_columns_use_the_same_range():
+    """The motion-capture table's Euler columns come from the same conversion as the trajectory's:
+    a noiseless sample of a yaw of -180 deg reads +pi, not -pi."""
+    import numpy as np
+
+    from quadsim.model.frames import Frame
+    from quadsim.model.state import NX_QUAT, Q_WB, AttitudeModel
+    from quadsim.sim.sensors import MOCAP_COLUMNS, mocap_readings
+
+    q = np.array([[math.cos(-math.pi / 2), 0.0, 0.0, math.sin(-math.pi / 2)]])  # yaw -180 deg, q3 < 0
+    X = np.zeros((1, NX_QUAT))
+    X[0, Q_WB] = q[0]
+    rows = mocap_readings(np.zeros(1), X, AttitudeModel.QUATERNION, np.zeros((1, 3)), np.zeros((1, 3)), Frame.NED)
+    row = dict(zip(MOCAP_COLUMNS, rows[0]))
+    assert row["yaw"] == math.pi and row["roll"] == 0.0

@@ -10,6 +10,16 @@ from quadsim.model.rotation import eulers_from_quats, quats_from_eulers, rotate_
 from quadsim.model.state import EULER, P_W, Q_WB, V_B, AttitudeModel, state_size, w_b_slice
 
 
+def euler_rows(Q: np.ndarray) -> np.ndarray:
+    """ZYX Euler angles (n, 3) [rad] of the unit quaternions ``Q`` (n, 4): roll and yaw in (-pi, pi]
+    (spec 1.3; atan2 gives [-pi, pi], so an exact -pi becomes +pi, as the Euler form's wrap gives),
+    pitch in [-pi/2, pi/2]. The result table's and the motion-capture table's Euler columns."""
+    E = eulers_from_quats(np.ascontiguousarray(Q))
+    for k in (0, 2):
+        E[E[:, k] == -np.pi, k] = np.pi
+    return E
+
+
 def trajectory_table(t: np.ndarray, X: np.ndarray, model: AttitudeModel, omega: np.ndarray,
                      frame: Frame) -> np.ndarray:
     """Rows of :func:`quadsim.sim.result.column_names` from states ``X`` (NED/FRD).
@@ -35,9 +45,7 @@ def trajectory_table(t: np.ndarray, X: np.ndarray, model: AttitudeModel, omega: 
     v_W = rotate_rows_by_quat(Q, v_B)
     if model is AttitudeModel.QUATERNION:
         Q_out = quaternions(Q, frame)
-        E_out = eulers_from_quats(np.ascontiguousarray(Q_out))
-        for k in (0, 2):  # atan2 gives [-pi, pi]; roll and yaw lie in (-pi, pi] (spec 1.3), as the Euler form's
-            E_out[E_out[:, k] == -np.pi, k] = np.pi
+        E_out = euler_rows(Q_out)
     else:
         E_out = euler_angles(X[:, EULER], frame)
         E_out[:, 0] = wrap_angle(E_out[:, 0])

@@ -30,8 +30,9 @@ from quadsim.model.effects import Effects
 from quadsim.model.frames import Frame, body_vectors, quaternions, world_vectors
 from quadsim.model.params import PV_G
 from quadsim.model.plant import Command, effects_plant_inputs
-from quadsim.model.rotation import eulers_from_quats, perturb_quat, quats_from_eulers, rot_from_euler
+from quadsim.model.rotation import perturb_quat, quats_from_eulers, rot_from_euler
 from quadsim.model.state import EULER, I_Q, I_V, I_W_EULER, I_W_QUAT, P_W, Q_WB, QUAT_CODE, AttitudeModel
+from quadsim.sim.columns import euler_rows
 from quadsim.sim.result import SensorTable
 from quadsim.sim.setup import IMU_STREAM, MOCAP_STREAM, ImuSetup, MocapSetup, Setup
 
@@ -207,7 +208,7 @@ def mocap_readings(t: np.ndarray, X: np.ndarray, model: AttitudeModel, dp: np.nd
     for j in range(n):
         perturb_quat(Q[j], rv[j], float(np.linalg.norm(rv[j])), Qm[j])
     Qo = quaternions(Qm, frame)
-    return np.column_stack([t, world_vectors(p, frame), Qo, eulers_from_quats(np.ascontiguousarray(Qo))])
+    return np.column_stack([t, world_vectors(p, frame), Qo, euler_rows(Qo)])
 
 
 def sample_sensors(setup: Setup, t: np.ndarray, X: np.ndarray, commands: RowCommands) -> dict[str, SensorTable]:
