@@ -133,6 +133,7 @@ def simulate_batch(scenarios: Sequence[Scenario], log_every: int = 0) -> BatchRe
     log_every : int
         Keep every ``log_every``-th state (0: final states only).
     """
+    _check_log_every(log_every)
     _same(scenarios, ("duration", "dt", "integrator", "attitude_model", "frame", "precision"))
     setups = []
     for j, s in enumerate(scenarios):

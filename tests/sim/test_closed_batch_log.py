@@ -62,3 +62,10 @@ def test_no_log_by_default_and_a_bad_interval_is_refused():
     for bad in (-1, 2.5, True):
         with pytest.raises(quadsim.ScenarioError, match="log_every"):
             simulate_closed_batch([s], log_every=bad)
+
+
+def test_the_open_loop_batch_refuses_a_bad_log_interval_too():
+    s = quadsim.load_scenario("p000-hover", ["simulation.duration=0.01"])
+    for bad in (-1, 2.5, True):
+        with pytest.raises(quadsim.ScenarioError, match="log_every"):
+            quadsim.simulate_batch([s], log_every=bad)

@@ -188,3 +188,14 @@ def test_per_vehicle_kernels_and_exact_runs(tmp_path, base, vary):
     assert not singles and len(groups) == 1
     assert all(_same(rows[r.run_id], _run_single(r)) for r in runs)
     assert all(_same(a, b) for a, b in zip(run_group(runs, exact=True), (rows[r.run_id] for r in runs)))
+
+
+def test_a_float32_closed_loop_run_gets_the_single_paths_row(tmp_path):
+    # GIVEN closed-loop runs asking for float32 (a mode of the open-loop batch only)
+    sweep = load_sweep(write_sweep(tmp_path, text=_head("step-pid", 1, 2, 0.5) + '"simulation.precision" = "float32"\n'))
+    prepared, runs = _runs(sweep)
+    # THEN the logged batch does not fly them in float64: they take the single path, which refuses them
+    singles = []
+    assert closed_groups(runs, singles) == [] and singles == runs
+    for row in run_group(runs):
+        assert row["status"] == "invalid" and row["reason"].startswith("simulation.precision")

@@ -180,13 +180,16 @@ def closed_groups(runs: Sequence[Run], singles: list[Run]) -> list[list[tuple[Ru
     """Closed-loop runs as groups of ``(run, setup)`` that fly one logged batch call: equal
     :func:`~quadsim.sim.closed_batch.logged_key`, at most
     :func:`~quadsim.sim.closed_batch.logged_group_size` runs (logs of a group <= 256 MB). A run whose
-    assembly fails goes to ``singles`` (the single path gives its row)."""
+    assembly fails, or that asks for a precision the single path refuses, goes to ``singles`` (the
+    single path gives its row)."""
     from quadsim.assemble import assemble
+    from quadsim.run import float64_only
     from quadsim.sim.closed_batch import logged_group_size, logged_key
 
     by_key: dict[tuple, list[tuple[Run, Any]]] = {}
     for run in runs:
         try:
+            float64_only(run.scenario, "the closed loop computes in float64")
             setup = assemble(run.scenario)
         except Exception:  # noqa: BLE001 - its row comes from the single path, with the reason
             singles.append(run)
