@@ -226,8 +226,22 @@ def case_circle_quadsim(n: int, steps: int, repeats: int) -> tuple[float, str]:
     return _time(lambda: quadsim.simulate(scenario), repeats), "circle 1 m at 1 m/s, 1 kHz physics / 500 Hz control"
 
 
+#: An extra site folder for the optional comparison packages (``pip install --target DIR crazyflow``
+#: when the environment's own versions conflict with them), prepended to ``sys.path`` only in the
+#: comparison cases' subprocesses.
+BENCH_SITE_ENV = "QUADSIM_BENCH_SITE"
+
+
+def _use_bench_site() -> None:
+    """Put the folder named by :data:`BENCH_SITE_ENV` (if set) first on ``sys.path``."""
+    extra = os.environ.get(BENCH_SITE_ENV)
+    if extra:
+        sys.path.insert(0, extra)
+
+
 def case_circle_rotorpy(n: int, steps: int, repeats: int) -> tuple[float, str]:
     """RotorPy 3 (optional `bench` extra): Crazyflie, SE3 control, circle, its default 100 Hz."""
+    _use_bench_site()
     from rotorpy.controllers.quadrotor_control import SE3Control
     from rotorpy.environments import Environment
     from rotorpy.trajectories.circular_traj import ThreeDCircularTraj
@@ -269,10 +283,6 @@ def case_gym_vector(action: str, n: int, steps: int, repeats: int) -> tuple[floa
     return _time(run, repeats), f"gym vector env, {action}, 100 Hz agent / 1 kHz physics (env-steps/s = 1/10)"
 
 
-#: An extra site folder for the optional comparison packages (``pip install --target DIR crazyflow``
-#: when the environment's own versions conflict with them), prepended to ``sys.path`` only in the
-#: comparison cases' subprocesses.
-BENCH_SITE_ENV = "QUADSIM_BENCH_SITE"
 
 
 def case_gym_crazyflow(n: int, steps: int, repeats: int) -> tuple[float, str]:
@@ -280,9 +290,7 @@ def case_gym_crazyflow(n: int, steps: int, repeats: int) -> tuple[float, str]:
     ``ReachPosEnv`` with first-principles dynamics, 100 Hz env over 1 kHz physics (its simulator
     built at 1 kHz), JAX on the CPU, hover thrust and level attitude (its vector env takes
     thrust + attitude or force-torque, no rotor speeds); ``steps`` physics steps = ``steps / 10`` env steps."""
-    extra = os.environ.get(BENCH_SITE_ENV)
-    if extra:
-        sys.path.insert(0, extra)
+    _use_bench_site()
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     import functools
     import importlib.metadata
