@@ -30,6 +30,7 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit
 
+from quadsim.inline import inlined
 from quadsim.model.rotor import RotorSet
 
 #: Relative slack under which a rotor counts as "at its limit" (saturation flag, metrics).
@@ -119,10 +120,9 @@ def allocate_prioritized(wrench: np.ndarray, P: np.ndarray, w2_min: np.ndarray, 
     # d_i = P[i, 0] (collective share) and r_i (roll/pitch part) are read and recomputed where
     # used (_roll_pitch: the same operations each time), not stored: temporary arrays cost a heap
     # allocation per update
-    d = P[:, 0]
     dmin = 1.0
     for i in range(n):
-        dmin = min(dmin, d[i])
+        dmin = min(dmin, P[i, 0])
     if dmin <= 0.0:  # a rotor without positive thrust share: no collective direction, clip
         return allocate_clip(wrench, P, w2_min, w2_max, omega_sq)
     # 1. roll/pitch scale s: for every pair (i, j) a common collective shift must exist:
@@ -130,9 +130,9 @@ def allocate_prioritized(wrench: np.ndarray, P: np.ndarray, w2_min: np.ndarray, 
     s = 1.0
     for i in range(n):
         for j in range(n):
-            den = _roll_pitch(P, j, wrench) / d[j] - _roll_pitch(P, i, wrench) / d[i]
+            den = _roll_pitch(P, j, wrench) / P[j, 0] - _roll_pitch(P, i, wrench) / P[i, 0]
             if den > 0.0:
-                lim = (w2_max[j] / d[j] - w2_min[i] / d[i]) / den
+                lim = (w2_max[j] / P[j, 0] - w2_min[i] / P[i, 0]) / den
                 if lim < s:
                     s = max(lim, 0.0)
     if s < 1.0 - SAT_TOL:
@@ -141,10 +141,10 @@ def allocate_prioritized(wrench: np.ndarray, P: np.ndarray, w2_min: np.ndarray, 
     k_lo = -1e300
     k_hi = 1e300
     for i in range(n):
-        x = wrench[0] * d[i] + s * _roll_pitch(P, i, wrench)
+        x = wrench[0] * P[i, 0] + s * _roll_pitch(P, i, wrench)
         omega_sq[i] = x
-        k_lo = max(k_lo, (w2_min[i] - x) / d[i])
-        k_hi = min(k_hi, (w2_max[i] - x) / d[i])
+        k_lo = max(k_lo, (w2_min[i] - x) / P[i, 0])
+        k_hi = min(k_hi, (w2_max[i] - x) / P[i, 0])
     k = 0.0
     if k_lo > 0.0:
         k = k_lo
@@ -154,7 +154,7 @@ def allocate_prioritized(wrench: np.ndarray, P: np.ndarray, w2_min: np.ndarray, 
         if abs(k) > SAT_TOL * (abs(wrench[0]) + 1e-300):
             sat = 1
         for i in range(n):
-            omega_sq[i] += k * d[i]
+            omega_sq[i] += k * P[i, 0]
     # 3. yaw: largest factor in [0, 1] that keeps every rotor in range
     f = 1.0
     for i in range(n):
@@ -181,12 +181,19 @@ def _roll_pitch(P: np.ndarray, i: int, wrench: np.ndarray) -> float:
     return P[i, 1] * wrench[1] + P[i, 2] * wrench[2]
 
 
-@njit(cache=True, error_model="numpy")
-def allocate_scheme(alloc, wrench: np.ndarray, omega_sq: np.ndarray) -> int:
-    """Allocate ``wrench`` into ``omega_sq`` by the scheme of ``alloc`` (:class:`AllocationInputs`); returns the saturation flag."""
-    if alloc.scheme == _CLIP:
-        return allocate_clip(wrench, alloc.P, alloc.w2_min, alloc.w2_max, omega_sq)
-    return allocate_prioritized(wrench, alloc.P, alloc.w2_min, alloc.w2_max, omega_sq)
+def _scheme(clip, prioritized):
+    """:func:`allocate_scheme` over the given algorithms (compiled or inlined twins)."""
+    def allocate_scheme(alloc, wrench: np.ndarray, omega_sq: np.ndarray) -> int:
+        """Allocate ``wrench`` into ``omega_sq`` by the scheme of ``alloc`` (:class:`AllocationInputs`); returns the saturation flag."""
+        if alloc.scheme == _CLIP:
+            return clip(wrench, alloc.P, alloc.w2_min, alloc.w2_max, omega_sq)
+        return prioritized(wrench, alloc.P, alloc.w2_min, alloc.w2_max, omega_sq)
+    return allocate_scheme
+
+
+allocate_scheme = njit(cache=True, error_model="numpy")(_scheme(allocate_clip, allocate_prioritized))
+#: :func:`allocate_scheme` inlined with its algorithms into the calling kernel (:func:`quadsim.inline.inlined`)
+allocate_scheme_inline = inlined(_scheme(inlined(allocate_clip), inlined(allocate_prioritized)))
 
 
 def allocate(wrench, rotors: RotorSet, omega_min, omega_max) -> tuple[np.ndarray, bool]:

@@ -27,6 +27,7 @@ from quadsim.control.geometric import geometric_step
 from quadsim.control.layout import CS_SAT, CS_SIZE, CtrlKind
 from quadsim.control.lqr import lqr_step
 from quadsim.control.pid import pid_step
+from quadsim.inline import inlined
 from quadsim.traj.flat import (NREF, REF_ACC, REF_JERK, REF_POS, REF_SNAP, REF_VEL, REF_YAW, REF_YAWACC,
                                REF_YAWRATE)
 
@@ -134,13 +135,30 @@ def builtin_step(ctrl, t: float, x: np.ndarray, ref: np.ndarray, wrench: np.ndar
     controller_step(ctrl.kind, t, x, ref, ctrl.gains, ctrl.state, wrench)
 
 
-@overload(builtin_step, jit_options={"error_model": "numpy"})
+@overload(builtin_step, jit_options={"error_model": "numpy"}, inline="always")
 def _builtin_step(ctrl, t, x, ref, wrench):
     step = _STEP.get(getattr(ctrl, "instance_class", None))
     if step is None:
         def generic(ctrl, t, x, ref, wrench):
             controller_step(ctrl.kind, t, x, ref, ctrl.gains, ctrl.state, wrench)
         return generic
+
+    def impl(ctrl, t, x, ref, wrench):
+        step(t, x, ref, ctrl.gains, ctrl.state, wrench)
+    return impl
+
+
+_STEP_INLINE = {cls: inlined(step) for cls, step in _STEP.items()}
+
+
+def builtin_step_inline(ctrl, t: float, x: np.ndarray, ref: np.ndarray, wrench: np.ndarray) -> None:
+    """:func:`builtin_step` with the controller inlined into the calling kernel (:func:`quadsim.inline.inlined`)."""
+    controller_step(ctrl.kind, t, x, ref, ctrl.gains, ctrl.state, wrench)
+
+
+@overload(builtin_step_inline, jit_options={"error_model": "numpy"}, inline="always")
+def _builtin_step_inline(ctrl, t, x, ref, wrench):
+    step = _STEP_INLINE[ctrl.instance_class]
 
     def impl(ctrl, t, x, ref, wrench):
         step(t, x, ref, ctrl.gains, ctrl.state, wrench)
@@ -172,6 +190,20 @@ def _controller_view(ctrls, i):
 
     def impl(ctrls, i):
         return cls(ctrls.kind, ctrls.gains[i], ctrls.state[i])
+    return impl
+
+
+def controller_with(ctrls, gains: np.ndarray, state: np.ndarray):
+    """Controller inputs of the kind of ``ctrls`` holding ``gains`` and ``state`` (one vehicle's buffers)."""
+    return type(ctrls)(ctrls.kind, gains, state)
+
+
+@overload(controller_with)
+def _controller_with(ctrls, gains, state):
+    cls = ctrls.instance_class
+
+    def impl(ctrls, gains, state):
+        return cls(ctrls.kind, gains, state)
     return impl
 
 

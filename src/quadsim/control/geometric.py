@@ -42,10 +42,11 @@ import math
 import numpy as np
 from numba import njit
 
-from quadsim.control._math import (attitude_and_world_velocity_into, body_torque, clamp, cross, desired_rotation, dot3,
-                                   matTvec, matvec, norm3, quat_conj_mul, quat_from_rot)
+from quadsim.control._math import (_rows, body_torque3, clamp, cross3, desired_axes, dot3s, mat3_vec, mat3T_vec,
+                                   quat_conj_product, quat_from_rot9)
+from quadsim.model.rotation import rot9_from_quat
 from quadsim.control.layout import CS_INT_A, CS_SAT, G_DT, G_GRAV, G_HEAD, G_J, G_MASS, G_TMAX, G_TMIN
-from quadsim.model.state import I_P, Q_WB, W_B_QUAT
+from quadsim.model.state import I_P, I_Q, I_V, I_W_QUAT
 from quadsim.traj.flat import REF_ACC, REF_JERK, REF_POS, REF_SNAP, REF_VEL, REF_YAW, REF_YAWACC, REF_YAWRATE
 
 GE_KX = slice(G_HEAD, G_HEAD + 3)  # position gain k_x per axis (world) [1/s^2]
@@ -61,8 +62,26 @@ GE_SIZE = G_HEAD + 19
 A_MIN = 1e-6
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def _accel_axis(x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: np.ndarray, i: int, v_i: float,
+                dt: float) -> float:
+    """Axis ``i`` of the commanded acceleration :math:`\\mathbf a_{ref} - k_x\\mathbf e_x - k_v\\mathbf e_v
+    - k_i\\mathbf e_I` [m/s^2] (``v_i``: world velocity), the position integral ``cs`` updated (frozen
+    while saturated, clamped to :math:`|k_i e_I|` <= the limit)."""
+    ex = x[I_P + i] - ref[REF_POS.start + i]
+    ev = v_i - ref[REF_VEL.start + i]
+    ki = g[GE_KI.start + i]
+    k = CS_INT_A.start + i
+    if ki > 0.0:
+        if cs[CS_SAT] < 0.5:  # anti-windup: integrate only while the motors are not saturated
+            cs[k] += ex * dt
+        lim = g[GE_IMAX.start + i] / ki
+        cs[k] = clamp(cs[k], -lim, lim)
+    return ref[REF_ACC.start + i] - g[GE_KX.start + i] * ex - g[GE_KV.start + i] * ev - ki * cs[k]
+
+
 @njit(cache=True, error_model="numpy")
-def flat_rates(ref: np.ndarray, R_c: np.ndarray, F: float, w_c: np.ndarray, wdot_c: np.ndarray) -> None:
+def flat_rates6(ref: np.ndarray, Rc: tuple, F: float) -> tuple:
     r"""Body rates and accelerations of the desired frame from the reference derivatives (NED).
 
     Differentiating :math:`F\,\mathbf b_3 = g\mathbf e_3 - \mathbf a` (thrust per unit mass
@@ -76,60 +95,52 @@ def flat_rates(ref: np.ndarray, R_c: np.ndarray, F: float, w_c: np.ndarray, wdot
     :math:`\dot q = \mathbf b_1\cdot\ddot{\mathbf b}_3 - pr`, :math:`\dot p = -\mathbf b_2\cdot
     \ddot{\mathbf b}_3 + qr`; with :math:`\mathbf n = \mathbf b_3\times\mathbf b_{1c}` (yaw
     heading :math:`\mathbf b_{1c}`), :math:`r = -\dot{\mathbf n}\cdot\mathbf b_1/\lVert\mathbf n\rVert`
-    and its derivative likewise. ``R_c`` gives the axes, ``F`` [m/s^2] > 0.
+    and its derivative likewise. ``Rc`` (the desired attitude, a 9-tuple row by row) gives
+    the axes, ``F`` [m/s^2] > 0. Returns :math:`(p, q, r, \\dot p, \\dot q, \\dot r)`.
     """
-    j = ref[REF_JERK]
-    s = ref[REF_SNAP]
+    j0, j1, j2 = ref[REF_JERK.start], ref[REF_JERK.start + 1], ref[REF_JERK.start + 2]
+    s0, s1, s2 = ref[REF_SNAP.start], ref[REF_SNAP.start + 1], ref[REF_SNAP.start + 2]
     psi, dpsi, ddpsi = ref[REF_YAW], ref[REF_YAWRATE], ref[REF_YAWACC]
-    ws = np.empty(45)  # one scratch block for the temporary vectors (views below), not 15 allocations
-    b1 = ws[0:3]
-    b2 = ws[3:6]
-    b3 = ws[6:9]
-    for i in range(3):
-        b1[i], b2[i], b3[i] = R_c[i, 0], R_c[i, 1], R_c[i, 2]
-    p = dot3(j, b2) / F
-    q = -dot3(j, b1) / F
-    Fd = -dot3(j, b3)
-    db3 = ws[9:12]
-    for i in range(3):
-        db3[i] = q * b1[i] - p * b2[i]
-    Fdd = -(dot3(s, b3) + dot3(j, db3))
-    ddb3 = ws[12:15]
-    for i in range(3):
-        ddb3[i] = -(s[i] + Fdd * b3[i] + 2.0 * Fd * db3[i]) / F
+    b10, b11, b12 = Rc[0], Rc[3], Rc[6]
+    b20, b21, b22 = Rc[1], Rc[4], Rc[7]
+    b30, b31, b32 = Rc[2], Rc[5], Rc[8]
+    p = dot3s(j0, j1, j2, b20, b21, b22) / F
+    q = -dot3s(j0, j1, j2, b10, b11, b12) / F
+    Fd = -dot3s(j0, j1, j2, b30, b31, b32)
+    d0, d1, d2 = q * b10 - p * b20, q * b11 - p * b21, q * b12 - p * b22  # db3
+    Fdd = -(dot3s(s0, s1, s2, b30, b31, b32) + dot3s(j0, j1, j2, d0, d1, d2))
+    dd0 = -(s0 + Fdd * b30 + 2.0 * Fd * d0) / F  # ddb3
+    dd1 = -(s1 + Fdd * b31 + 2.0 * Fd * d1) / F
+    dd2 = -(s2 + Fdd * b32 + 2.0 * Fd * d2) / F
     cy, sy = math.cos(psi), math.sin(psi)
-    c = ws[15:18]
-    dc = ws[18:21]
-    ddc = ws[21:24]
-    c[0], c[1], c[2] = cy, sy, 0.0
-    dc[0], dc[1], dc[2] = -sy * dpsi, cy * dpsi, 0.0
-    ddc[0], ddc[1], ddc[2] = -sy * ddpsi - cy * dpsi * dpsi, cy * ddpsi - sy * dpsi * dpsi, 0.0
-    n = ws[24:27]
-    cross(b3, c, n)
-    nn = norm3(n)
-    t1 = ws[27:30]
-    t2 = ws[30:33]
-    dn = ws[33:36]
-    cross(db3, c, t1)
-    cross(b3, dc, t2)
-    for i in range(3):
-        dn[i] = t1[i] + t2[i]
-    ddn = ws[36:39]
-    t3 = ws[39:42]
-    cross(ddb3, c, t1)
-    cross(db3, dc, t2)
-    cross(b3, ddc, t3)
-    for i in range(3):
-        ddn[i] = t1[i] + 2.0 * t2[i] + t3[i]
-    r = -dot3(dn, b1) / nn
-    db1 = ws[42:45]
-    for i in range(3):
-        db1[i] = r * b2[i] - q * b3[i]
-    rd = -(dot3(ddn, b1) + dot3(dn, db1)) / nn + dot3(dn, b1) * dot3(dn, b2) / (nn * nn)
-    qd = dot3(b1, ddb3) - p * r
-    pd = -dot3(b2, ddb3) + q * r
-    w_c[0], w_c[1], w_c[2] = p, q, r
-    wdot_c[0], wdot_c[1], wdot_c[2] = pd, qd, rd
+    c0, c1, c2 = cy, sy, 0.0
+    e0, e1, e2 = -sy * dpsi, cy * dpsi, 0.0  # dc
+    f0, f1, f2 = -sy * ddpsi - cy * dpsi * dpsi, cy * ddpsi - sy * dpsi * dpsi, 0.0  # ddc
+    n0, n1, n2 = cross3(b30, b31, b32, c0, c1, c2)
+    nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
+    t0, t1, t2 = cross3(d0, d1, d2, c0, c1, c2)
+    u0, u1, u2 = cross3(b30, b31, b32, e0, e1, e2)
+    dn0, dn1, dn2 = t0 + u0, t1 + u1, t2 + u2
+    t0, t1, t2 = cross3(dd0, dd1, dd2, c0, c1, c2)
+    u0, u1, u2 = cross3(d0, d1, d2, e0, e1, e2)
+    v0, v1, v2 = cross3(b30, b31, b32, f0, f1, f2)
+    ddn0, ddn1, ddn2 = t0 + 2.0 * u0 + v0, t1 + 2.0 * u1 + v1, t2 + 2.0 * u2 + v2
+    dn_b1 = dot3s(dn0, dn1, dn2, b10, b11, b12)
+    r = -dn_b1 / nn
+    a0, a1, a2 = r * b20 - q * b30, r * b21 - q * b31, r * b22 - q * b32  # db1
+    rd = (-(dot3s(ddn0, ddn1, ddn2, b10, b11, b12) + dot3s(dn0, dn1, dn2, a0, a1, a2)) / nn
+          + dn_b1 * dot3s(dn0, dn1, dn2, b20, b21, b22) / (nn * nn))
+    qd = dot3s(b10, b11, b12, dd0, dd1, dd2) - p * r
+    pd = -dot3s(b20, b21, b22, dd0, dd1, dd2) + q * r
+    return p, q, r, pd, qd, rd
+
+
+@njit(cache=True, error_model="numpy")
+def flat_rates(ref: np.ndarray, R_c: np.ndarray, F: float, w_c: np.ndarray, wdot_c: np.ndarray) -> None:
+    """:func:`flat_rates6` of the (3, 3) desired attitude ``R_c``, into ``w_c`` and ``wdot_c`` [rad/s, rad/s^2]."""
+    w = flat_rates6(ref, _rows(R_c), F)
+    w_c[0], w_c[1], w_c[2] = w[0], w[1], w[2]
+    wdot_c[0], wdot_c[1], wdot_c[2] = w[3], w[4], w[5]
 
 
 @njit(cache=True, error_model="numpy")
@@ -151,75 +162,50 @@ def geometric_step(t: float, x: np.ndarray, ref: np.ndarray, g: np.ndarray, cs: 
         Controller state.
     wrench : ndarray, shape (4,)
         Output: (T [N], tau_B [N m]).
+
+    Written on scalars and tuples (``quadsim.control._math``: no array views).
     """
     m, grav, dt = g[G_MASS], g[G_GRAV], g[G_DT]
-    J = g[G_J]
-    ws = np.empty(68)  # one scratch block for the temporary vectors (views below), not 18 allocations
-    R = ws[0:9].reshape((3, 3))
-    v_W = ws[9:12]
-    attitude_and_world_velocity_into(x, R, v_W)
-    w = x[W_B_QUAT]
-    eI = cs[CS_INT_A]
-    A = ws[12:15]
-    for i in range(3):
-        ex = x[I_P + i] - ref[REF_POS.start + i]
-        ev = v_W[i] - ref[REF_VEL.start + i]
-        ki = g[GE_KI.start + i]
-        if ki > 0.0:
-            if cs[CS_SAT] < 0.5:  # anti-windup: integrate only while the motors are not saturated
-                eI[i] += ex * dt
-            lim = g[GE_IMAX.start + i] / ki
-            eI[i] = clamp(eI[i], -lim, lim)
-        A[i] = ref[REF_ACC.start + i] - g[GE_KX.start + i] * ex - g[GE_KV.start + i] * ev - ki * eI[i]
-    A[2] -= grav
-    nA = norm3(A)
-    b3c = ws[15:18]
+    R = rot9_from_quat(x[I_Q], x[I_Q + 1], x[I_Q + 2], x[I_Q + 3])
+    v_W = mat3_vec(R, x[I_V], x[I_V + 1], x[I_V + 2])
+    w0, w1, w2 = x[I_W_QUAT], x[I_W_QUAT + 1], x[I_W_QUAT + 2]
+    A0, A1, A2 = _accel_axis(x, ref, g, cs, 0, v_W[0], dt), _accel_axis(x, ref, g, cs, 1, v_W[1], dt), \
+        _accel_axis(x, ref, g, cs, 2, v_W[2], dt)
+    A2 -= grav
+    nA = math.sqrt(A0 * A0 + A1 * A1 + A2 * A2)
     if nA < A_MIN:
-        for i in range(3):
-            b3c[i] = R[i, 2]
+        b0, b1, b2 = R[2], R[5], R[8]
         nA = A_MIN
     else:
-        for i in range(3):
-            b3c[i] = -A[i] / nA
-    R_c = ws[18:27].reshape((3, 3))
-    desired_rotation(b3c, ref[REF_YAW], R_c)
-    f = -m * (A[0] * R[0, 2] + A[1] * R[1, 2] + A[2] * R[2, 2])
+        b0, b1, b2 = -A0 / nA, -A1 / nA, -A2 / nA
+    D = desired_axes(b0, b1, b2, ref[REF_YAW])
+    Rc = (D[0], D[1], D[2], D[3], D[4], D[5], D[6], D[7], D[8])
+    f = -m * (A0 * R[2] + A1 * R[5] + A2 * R[8])
     wrench[0] = clamp(f, g[G_TMIN], g[G_TMAX])
-
-    w_c = ws[27:30]
-    wdot_c = ws[30:33]
-    flat_rates(ref, R_c, nA, w_c, wdot_c)
+    p, q, r, pd, qd, rd = flat_rates6(ref, Rc, nA)
 
     # attitude error e_R
-    e_R = ws[33:36]
     if g[GE_ERR] > 0.5:
-        q_c = ws[36:40]
-        quat_from_rot(R_c, q_c)
-        q_e = ws[40:44]
-        quat_conj_mul(q_c, x[Q_WB], q_e)
-        sgn = 1.0 if q_e[0] >= 0.0 else -1.0
-        for i in range(3):
-            e_R[i] = 2.0 * sgn * q_e[1 + i]
-    else:
-        E = ws[44:53].reshape((3, 3))  # R_c^T R
-        for i in range(3):
-            for k in range(3):
-                E[i, k] = R_c[0, i] * R[0, k] + R_c[1, i] * R[1, k] + R_c[2, i] * R[2, k]
-        e_R[0] = 0.5 * (E[2, 1] - E[1, 2])
-        e_R[1] = 0.5 * (E[0, 2] - E[2, 0])
-        e_R[2] = 0.5 * (E[1, 0] - E[0, 1])
+        c0, c1, c2, c3 = quat_from_rot9(Rc[0], Rc[1], Rc[2], Rc[3], Rc[4], Rc[5], Rc[6], Rc[7], Rc[8])
+        qe0, qe1, qe2, qe3 = quat_conj_product(c0, c1, c2, c3, x[I_Q], x[I_Q + 1], x[I_Q + 2], x[I_Q + 3])
+        sgn = 1.0 if qe0 >= 0.0 else -1.0
+        eR0, eR1, eR2 = 2.0 * sgn * qe1, 2.0 * sgn * qe2, 2.0 * sgn * qe3
+    else:  # E = R_c^T R, entry (i, k) = R_c[0, i] R[0, k] + R_c[1, i] R[1, k] + R_c[2, i] R[2, k]
+        E21 = Rc[2] * R[1] + Rc[5] * R[4] + Rc[8] * R[7]
+        E12 = Rc[1] * R[2] + Rc[4] * R[5] + Rc[7] * R[8]
+        E02 = Rc[0] * R[2] + Rc[3] * R[5] + Rc[6] * R[8]
+        E20 = Rc[2] * R[0] + Rc[5] * R[3] + Rc[8] * R[6]
+        E10 = Rc[1] * R[0] + Rc[4] * R[3] + Rc[7] * R[6]
+        E01 = Rc[0] * R[1] + Rc[3] * R[4] + Rc[6] * R[7]
+        eR0, eR1, eR2 = 0.5 * (E21 - E12), 0.5 * (E02 - E20), 0.5 * (E10 - E01)
     # R^T R_c w_c and R^T R_c wdot_c
-    tmp = ws[53:56]
-    wcb = ws[56:59]
-    wdcb = ws[59:62]
-    matvec(R_c, w_c, tmp)
-    matTvec(R, tmp, wcb)
-    matvec(R_c, wdot_c, tmp)
-    matTvec(R, tmp, wdcb)
-    alpha = ws[62:65]
-    wxw = ws[65:68]
-    cross(w, wcb, wxw)
-    for i in range(3):
-        e_w = w[i] - wcb[i]
-        alpha[i] = -g[GE_KR.start + i] * e_R[i] - g[GE_KW.start + i] * e_w - wxw[i] + wdcb[i]
-    body_torque(J, alpha, w, wrench)
+    t = mat3_vec(Rc, p, q, r)
+    c0, c1, c2 = mat3T_vec(R, t[0], t[1], t[2])  # wcb
+    t = mat3_vec(Rc, pd, qd, rd)
+    d0, d1, d2 = mat3T_vec(R, t[0], t[1], t[2])  # wdcb
+    x0, x1, x2 = cross3(w0, w1, w2, c0, c1, c2)
+    kr, kw = GE_KR.start, GE_KW.start
+    a0 = -g[kr] * eR0 - g[kw] * (w0 - c0) - x0 + d0
+    a1 = -g[kr + 1] * eR1 - g[kw + 1] * (w1 - c1) - x1 + d1
+    a2 = -g[kr + 2] * eR2 - g[kw + 2] * (w2 - c2) - x2 + d2
+    wrench[1], wrench[2], wrench[3] = body_torque3(g, G_J.start, a0, a1, a2, w0, w1, w2)

@@ -114,12 +114,20 @@ def euler_from_quat(q: np.ndarray, e: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def quat_product(a0: float, a1: float, a2: float, a3: float, b0: float, b1: float, b2: float,
+                 b3: float) -> tuple:
+    r"""Hamilton product :math:`a \otimes b` (scalar first) of two quaternions given as scalars,
+    as a 4-tuple (compiled callers keep quaternions in registers: no array, no reference count)."""
+    return (a0 * b0 - a1 * b1 - a2 * b2 - a3 * b3,
+            a0 * b1 + a1 * b0 + a2 * b3 - a3 * b2,
+            a0 * b2 - a1 * b3 + a2 * b0 + a3 * b1,
+            a0 * b3 + a1 * b2 - a2 * b1 + a3 * b0)
+
+
+@njit(cache=True)
 def quat_multiply(a: np.ndarray, b: np.ndarray, out: np.ndarray) -> None:
-    r"""Hamilton product :math:`a \otimes b` (scalar first); ``out`` must not alias the inputs."""
-    out[0] = a[0] * b[0] - a[1] * b[1] - a[2] * b[2] - a[3] * b[3]
-    out[1] = a[0] * b[1] + a[1] * b[0] + a[2] * b[3] - a[3] * b[2]
-    out[2] = a[0] * b[2] - a[1] * b[3] + a[2] * b[0] + a[3] * b[1]
-    out[3] = a[0] * b[3] + a[1] * b[2] - a[2] * b[1] + a[3] * b[0]
+    r"""Hamilton product :math:`a \otimes b` (scalar first, :func:`quat_product`); ``out`` must not alias the inputs."""
+    out[0], out[1], out[2], out[3] = quat_product(a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3])
 
 
 @njit(cache=True)

@@ -45,7 +45,7 @@ from quadsim.model.plant import Rotors, effects_plant_row, plant_arrays, plant_r
 from quadsim.model.state import I_P, n_body
 from quadsim.sim.closedloop import (ClosedLoopLog, LoopCarry, MocapFeed, Timing, fly_closed_effects_rows,
                                     fly_closed_kernel)
-from quadsim.sim.closed_soa import cos_tilt, figures_end, figures_row, figures_start, fly_closed_soa, no_logs
+from quadsim.sim.closed_soa import col3, cos_tilt, figures_end, figures_row, figures_start, fly_closed_soa, no_logs
 from quadsim.sim.columns import tracking_table, trajectory_table
 from quadsim.sim.metrics import REF_COLUMNS
 from quadsim.sim.fly import closed_result
@@ -127,7 +127,7 @@ def keep_vehicle(model: int, log, code: int, l: int, i: int, out, logs, every: i
     F = figures_start(1)  # the figures of the vectorised batch, from the log's rows
     XT = X.T  # (nx, rows): the layout of cos_tilt
     for r in range(l + 1):
-        figures_row(F, 0, X[r, I_P:I_P + 3], REF[r, 0:3], X[0, I_P:I_P + 3], cos_tilt(model, XT, r))
+        figures_row(F, 0, col3(XT, I_P, r), col3(REF.T, 0, r), col3(XT, I_P, 0), cos_tilt(model, XT, r))
     figures_end(F, 0, l + 1, FIG, i)
     if logs.X.shape[0] > 0 and every > 1:
         for rr in range(l // every + 1):

@@ -31,9 +31,10 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from quadsim.control.allocation import AllocationInputs, allocate_scheme
-from quadsim.control.base import builtin_step, controller_view
+from quadsim.control.allocation import AllocationInputs, allocate_scheme_inline
+from quadsim.control.base import builtin_step_inline, controller_with
 from quadsim.control.layout import CS_SAT
+from quadsim.inline import inlined
 from quadsim.integrate.batch import BLOCK, guarded_step
 from quadsim.integrate.status import RunStatus
 from quadsim.model.dynamics import body_wrench
@@ -44,12 +45,14 @@ from quadsim.traj.flat import NREF, REF_POS, REF_YAW
 from quadsim.traj.reference import reference_at, reference_row
 
 _COMPLETED = int(RunStatus.COMPLETED)
+_body_wrench = inlined(body_wrench)
+_measured_state = inlined(measured_state)
 
 #: Columns of the figures ``FIG`` (N, 4): the batch metrics, then the envelope bound [m]
 SOA_FIGURES = ("rms_position_error", "max_position_error", "max_tilt_deg", "envelope_bound")
 
 
-@njit(cache=True, error_model="numpy")
+@njit(cache=True, inline="always", error_model="numpy")
 def cos_tilt(model: int, x: np.ndarray, j: int) -> float:
     """Cosine of the tilt of column ``j`` of the states ``x`` (nx, k) (its body z axis from the vertical: R33)."""
     if model == QUAT_CODE:  # R33 = q0^2 - q1^2 - q2^2 + q3^2
@@ -71,9 +74,16 @@ def figures_start(k: int) -> np.ndarray:
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def figures_row(F: np.ndarray, j: int, p: np.ndarray, p_ref: np.ndarray, p0: np.ndarray, r33: float) -> None:
+def col3(A: np.ndarray, i: int, j: int) -> tuple:
+    """``(A[i, j], A[i + 1, j], A[i + 2, j])``: three entries as scalars (no array view, which would
+    cost reference-count updates in the vehicle loops)."""
+    return A[i, j], A[i + 1, j], A[i + 2, j]
+
+
+@njit(cache=True, inline="always", error_model="numpy")
+def figures_row(F: np.ndarray, j: int, p: tuple, p_ref: tuple, p0: tuple, r33: float) -> None:
     """Add one row to vehicle ``j``'s figures: position ``p``, reference position ``p_ref`` and start
-    position ``p0`` [m] (3,), tilt cosine ``r33`` (:func:`cos_tilt`)."""
+    position ``p0`` [m] (3-tuples), tilt cosine ``r33`` (:func:`cos_tilt`)."""
     e2 = 0.0
     x2 = 0.0
     for k in range(3):
@@ -120,6 +130,17 @@ def _fly_block(b: int, kinds: tuple, plant: tuple, X: np.ndarray, t_grid: np.nda
     wrench_c = np.empty(4)
     wrench = np.empty(4)
     W2 = np.zeros((nb, n_rot))
+    n_g = ctrls.gains.shape[1]
+    n_cs = ctrls.state.shape[1]
+    g1 = np.empty(n_g)
+    cs1 = np.empty(n_cs)
+    ctrl = controller_with(ctrls, g1, cs1)
+    P1 = np.empty((n_rot, 4))
+    lo1 = np.empty(n_rot)
+    hi1 = np.empty(n_rot)
+    MIX1 = np.empty((4, n_rot))
+    w2 = np.empty(n_rot)
+    alloc = AllocationInputs(allocs.scheme, P1, lo1, hi1)
     sat = np.zeros(nb, dtype=np.int64)
     alive = np.ones(nb, dtype=np.bool_)
     logged = logs.X.shape[0] > 0
@@ -142,21 +163,36 @@ def _fly_block(b: int, kinds: tuple, plant: tuple, X: np.ndarray, t_grid: np.nda
             v = i0 + j
             if not shared_ref:
                 reference_at(reference_row(refs, v), t, r)
-            figures_row(F, j, x[I_P:I_P + 3, j], r[REF_POS], X[I_P:I_P + 3, v], cos_tilt(model, x, j))
+            figures_row(F, j, col3(x, I_P, j), (r[REF_POS.start], r[REF_POS.start + 1], r[REF_POS.start + 2]),
+                        col3(X, I_P, v), cos_tilt(model, x, j))
             if control:  # the single run's control update: measured state, controller, allocation
                 for k in range(nx):
                     xv[k] = x[k, j]
-                measured_state(model, xv, xm)
-                ctrl = controller_view(ctrls, v)
-                ctrl.state[CS_SAT] = float(sat[j])
-                builtin_step(ctrl, t, xm, r, wrench_c)
-                sat[j] = allocate_scheme(AllocationInputs(allocs.scheme, allocs.P[v], allocs.w2_min[v],
-                                                          allocs.w2_max[v]), wrench_c, W2[j])
-                body_wrench(W2[j], MIX[v], wrench)
+                _measured_state(model, xv, xm)
+                # vehicle v's rows are copied into the block's own buffers (views of them would each
+                # cost reference-count updates, shared by the threads), the state copied back
+                for k in range(n_g):
+                    g1[k] = ctrls.gains[v, k]
+                for k in range(n_cs):
+                    cs1[k] = ctrls.state[v, k]
+                cs1[CS_SAT] = float(sat[j])
+                builtin_step_inline(ctrl, t, xm, r, wrench_c)
+                for k in range(n_cs):
+                    ctrls.state[v, k] = cs1[k]
+                for i_r in range(n_rot):
+                    lo1[i_r] = allocs.w2_min[v, i_r]
+                    hi1[i_r] = allocs.w2_max[v, i_r]
+                    for k in range(4):
+                        P1[i_r, k] = allocs.P[v, i_r, k]
+                        MIX1[k, i_r] = MIX[v, k, i_r]
+                sat[j] = allocate_scheme_inline(alloc, wrench_c, w2)
+                _body_wrench(w2, MIX1, wrench)
+                for i_r in range(n_rot):
+                    W2[j, i_r] = w2[i_r]
                 for k in range(4):
                     W[k, v] = wrench[k]
             if logged and i % every == 0:
-                log_row(logs, v, i // every, x, j, r, W2[j], sat[j])
+                log_row(logs, v, i // every, x, j, r, W2, sat[j])
         if i == n_steps or n_alive == 0:
             break
         # a vehicle that stops keeps its last good state in X[:, v] (not read again) and row i as its last
@@ -173,17 +209,17 @@ def _fly_block(b: int, kinds: tuple, plant: tuple, X: np.ndarray, t_grid: np.nda
 
 
 @njit(cache=True, inline="always", error_model="numpy")
-def log_row(logs, v: int, i: int, x: np.ndarray, j: int, r: np.ndarray, w2: np.ndarray, sat: int) -> None:
+def log_row(logs, v: int, i: int, x: np.ndarray, j: int, r: np.ndarray, W2: np.ndarray, sat: int) -> None:
     """Row ``i`` of vehicle ``v``'s log in the stacked ``logs`` as :func:`~quadsim.sim.closedloop.closed_loop`
     writes a row: the state (column ``j`` of the block ``x``), the reference ``r`` (x, y, z [m], yaw [rad]),
-    the held rotor speeds ``sqrt(w2)`` [rad/s] and the saturation flag."""
+    the held rotor speeds ``sqrt(W2[j])`` [rad/s] and the saturation flag."""
     for c in range(x.shape[0]):
         logs.X[v, i, c] = x[c, j]
     for k in range(3):
         logs.REF[v, i, k] = r[REF_POS.start + k]
     logs.REF[v, i, 3] = r[REF_YAW]
-    for k in range(w2.shape[0]):
-        logs.OMEGA[v, i, k] = math.sqrt(w2[k])
+    for k in range(W2.shape[1]):
+        logs.OMEGA[v, i, k] = math.sqrt(W2[j, k])
     logs.SAT[v, i] = sat
 
 
