@@ -4,10 +4,13 @@ A run on an empty compilation cache spends most of its time compiling (Numba typ
 optimises every compiled function it calls, one after the other, on one core). The functions a
 kernel calls are compiled as the kernel is typed, in the order of its calls; each cached one is
 saved to the cache when done and looked up there before it is compiled. So a second process that
-compiles the same functions *in the opposite order* (the post-processing first, then the kernel's
-callees from the last call to the first) fills the cache with what this process will need later,
-while this process compiles from the other end; where they meet, one function may be compiled by
-both (:func:`closed_loop_jobs`). The open loop's kernel is one chain of calls, so there the helper
+compiles what this process will need last fills the cache while this process compiles the rest, and
+this process then waits for it. The closed loop: the helper compiles the plant step (typed last in
+the kernel, the longest of its callees: 2.8 s of a first ``figure8-geometric``), this process the
+post-processing and the kernel's other callees (:func:`closed_loop_jobs`). Letting both compile the
+callees from opposite ends instead made them meet at a place that moved whenever a callee's compile
+time changed: once the controllers compiled faster, this process reached the plant step first and
+compiled it as well (1.9 s twice). The open loop's kernel is one chain of calls, so there the helper
 compiles the kernel while this process compiles the post-processing and then waits for it
 (:func:`open_loop_plan`). On two free cores a first ``quadsim fly`` takes about the time of the
 longer half. Measured on the shared 2-core development machine (other work kept about one core
@@ -105,8 +108,8 @@ def post_processing_jobs(model: AttitudeModel) -> list:
 
 def closed_loop_jobs(setup: Setup) -> list:
     """Callees of :func:`quadsim.sim.closedloop.fly_closed_rows` (the papers' plant), the last
-    called first: plant step, allocation, controller, motion capture, measured state, reference
-    (the kernel's own argument types)."""
+    called first: plant step (the helper's job), allocation, controller, motion capture, measured
+    state, reference (this process's; the kernel's own argument types)."""
     from numba import typeof, types
 
     from quadsim.control.allocation import allocate_scheme, allocation_inputs
@@ -186,7 +189,10 @@ def plan(setup: Setup) -> Plan:
             return none if _warm(fly_closed_effects_rows) else Plan(post_processing_jobs(setup.model))
         if _warm(fly_closed_rows):
             return none
-        return Plan(post_processing_jobs(setup.model) + closed_loop_jobs(setup))
+        # the plant step is the longest callee, typed last: the helper compiles it while this process
+        # compiles the rest (post-processing, controller, allocation, ...) and then waits for it
+        jobs = closed_loop_jobs(setup)
+        return Plan(jobs[:1], post_processing_jobs(setup.model) + jobs[1:], 1)
     from quadsim.integrate.fixed import integrate_effects, integrate_sampled, integrate_wrench
 
     if setup.integrator not in ("rk4", "euler"):
