@@ -21,7 +21,7 @@ def euler_rows(Q: np.ndarray) -> np.ndarray:
 
 
 def trajectory_table(t: np.ndarray, X: np.ndarray, model: AttitudeModel, omega: np.ndarray,
-                     frame: Frame) -> np.ndarray:
+                     frame: Frame, extra: tuple = ()) -> np.ndarray:
     """Rows of :func:`quadsim.sim.result.column_names` from states ``X`` (NED/FRD).
 
     Parameters
@@ -34,6 +34,8 @@ def trajectory_table(t: np.ndarray, X: np.ndarray, model: AttitudeModel, omega: 
         Rotor speeds [rad/s].
     frame : Frame
         Axes of the output columns.
+    extra : tuple of ndarray
+        Further columns ((n,) or (n, k) each) after these, in the same table (one copy of the rows).
     """
     p_W = X[:, P_W]
     v_B = np.ascontiguousarray(X[:, V_B])
@@ -53,7 +55,7 @@ def trajectory_table(t: np.ndarray, X: np.ndarray, model: AttitudeModel, omega: 
         Q_out = quaternions(Q, frame)
     return np.column_stack([
         t, world_vectors(p_W, frame), world_vectors(v_W, frame), body_vectors(v_B, frame),
-        E_out, Q_out, body_vectors(w_B, frame), omega,
+        E_out, Q_out, body_vectors(w_B, frame), omega, *extra,
     ])
 
 
@@ -63,5 +65,5 @@ def tracking_table(t: np.ndarray, X: np.ndarray, model: AttitudeModel, omega: np
     ``x_ref, y_ref, z_ref`` [m] and ``yaw_ref`` [rad] in ``frame`` from ``REF`` (n, 4) (NED, as
     the kernels log it). ``X`` may carry motor speeds after the rigid-body states (not shown: ``omega``
     holds them)."""
-    table = trajectory_table(t, X[:, : state_size(model)], model, omega, frame)
-    return np.column_stack([table, world_vectors(REF[:, :3], frame), yaw_angle(REF[:, 3], frame)])
+    return trajectory_table(t, X[:, : state_size(model)], model, omega, frame,
+                            (world_vectors(REF[:, :3], frame), yaw_angle(REF[:, 3], frame)))

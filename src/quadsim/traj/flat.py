@@ -245,3 +245,21 @@ def _harmonic_at(rp: np.ndarray, t: float, out: np.ndarray) -> None:
 
 
 _EVALUATORS = {RefKind.STEPS: _steps_at, RefKind.POLY: _poly_at, RefKind.HARMONIC: _harmonic_at}
+
+
+def _sampler(evaluate):
+    """Rows ``out[i]`` = ``evaluate(params, t[i])``, compiled (one compiled call for a whole table:
+    one Python call per row cost ~1 us each, 2 ms of a 10 s flight's 11.7 ms ``simulate``)."""
+    def sample_rows(params: np.ndarray, t: np.ndarray, out: np.ndarray) -> None:
+        for i in range(t.shape[0]):
+            evaluate(params, t[i], out[i])
+    return njit(cache=True, error_model="numpy")(sample_rows)
+
+
+_SAMPLERS = {kind: _sampler(f) for kind, f in _EVALUATORS.items()}
+
+
+def kind_sampler(kind: RefKind):
+    """The compiled ``sample_rows(params, t, out)`` of one reference kind: row ``i`` of ``out``
+    (len(t), NREF) is :func:`kind_evaluator`'s value at ``t[i]``."""
+    return _SAMPLERS[RefKind(kind)]

@@ -8,7 +8,7 @@ from typing import NamedTuple
 import numpy as np
 from numba.extending import overload
 
-from quadsim.traj.flat import NREF, REF_POS, REF_YAW, RefKind, kind_evaluator, reference_eval
+from quadsim.traj.flat import NREF, REF_POS, REF_YAW, RefKind, kind_evaluator, kind_sampler, reference_eval
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -49,9 +49,7 @@ class Reference:
         """Rows of :meth:`at` for the times ``t`` [s], shape (len(t), NREF)."""
         t = np.asarray(t, dtype=np.float64).reshape(-1)
         out = np.empty((len(t), NREF))
-        evaluate = kind_evaluator(self.kind)
-        for i, ti in enumerate(t):
-            evaluate(self.params, float(ti), out[i])
+        kind_sampler(self.kind)(self.params, np.ascontiguousarray(t), out)  # one compiled call
         return out
 
     def start(self) -> tuple[np.ndarray, float]:
