@@ -19,7 +19,7 @@ from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.io.errors import ScenarioError
 from quadsim.io.scenario import Scenario, load_scenario
 from quadsim.model.precision import DEFAULT_PRECISION
-from quadsim.sim.batch import BatchResult, fly_batch
+from quadsim.sim.batch import BatchResult, fly_batch, fly_one
 from quadsim.sim.closed_batch import ClosedBatchResult, closed_batch_key, fly_closed_setups
 from quadsim.sim.compiling import compile_notices
 from quadsim.sim.fly import fly
@@ -72,12 +72,34 @@ def simulate(scenario: Scenario | str | Path | dict[str, Any], progress: Callabl
             raise ValueError("overrides apply to a scenario source, not to a loaded Scenario")
     else:
         scenario = load_scenario(scenario, list(overrides))
-    float64_only(scenario, "a single run computes in float64; float32 is a mode of quadsim.simulate_batch")
+    if precision_of(scenario) != DEFAULT_PRECISION:
+        return _simulate_in(precision_of(scenario), scenario, folder, progress, controller, compiling)
     with compile_notices(compiling):
         setup = assemble(scenario, folder)
         if controller is not None:
             setup = with_user_controller(setup, controller)
     return fly(setup, progress, controller, compiling)
+
+
+#: Why a single run refuses float32 where it does (the ScenarioError on ``simulation.precision``).
+FLOAT32_SINGLE = ("a single run computes in float32 only as the open-loop batch of one vehicle (a constant "
+                  "rotor command, no optional physics, no sensors); otherwise it is a mode of quadsim.simulate_batch")
+
+
+def _simulate_in(precision: str, scenario: Scenario, folder: Path | None, progress, controller,
+                 compiling) -> SimResult:
+    """A single run in ``precision`` (float32): the open-loop batch of one vehicle
+    (:func:`quadsim.sim.batch.fly_one`), where the batch flies it; refused elsewhere."""
+    if scenario.closed_loop or controller is not None:
+        float64_only(scenario, FLOAT32_SINGLE)
+    with compile_notices(compiling):
+        setup = assemble(scenario, folder)
+        if setup.effects.on or setup.sensors is not None or setup.command.times.shape[0] != 1:
+            float64_only(scenario, FLOAT32_SINGLE)
+        result = fly_one(setup, precision)
+    if progress is not None:
+        progress(float(result.data[-1, 0]))
+    return result
 
 
 def precision_of(scenario: Scenario) -> str:

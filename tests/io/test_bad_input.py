@@ -145,7 +145,9 @@ CASES: dict[str, tuple[Any, list[str], str, list[str]]] = {
                        ["expected 'float64' or 'float32'", "did you mean 'float64'?"]),
     "precision-adaptive": (sub('integrator = "rk4"', 'integrator = "RK45"\nprecision = "float32"'), [],
                            "simulation.precision", ['"float32" needs a fixed-step integrator', '"RK45"']),
-    "precision-single-run": (sub('integrator = "rk4"', 'precision = "float32"'), [], "simulation.precision",
+    "precision-single-run": (sub("rotor_speeds = [220, 220, 220, 220]",
+                                 "times = [0.0, 0.005]\nrotor_speeds = [[220, 220, 220, 220], [230, 230, 230, 230]]",
+                                 sub('integrator = "rk4"', 'precision = "float32"')), [], "simulation.precision",
                              ['"float32" is not available here', "quadsim.simulate_batch"]),
     "vehicle-not-table": (sub("[vehicle]\npreset", "vehicle = 3\n[vehicle_]\npreset").split("[vehicle_]")[0]
                           + "[input]\nhover = true\n[simulation]\nduration = 1.0\n", [], "vehicle",

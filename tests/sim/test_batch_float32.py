@@ -101,8 +101,22 @@ def _scenario(name: str, *overrides: str) -> quadsim.Scenario:
     return quadsim.load_scenario(name, [*overrides, "simulation.duration=0.01"])
 
 
+def test_a_float32_single_run_is_the_float32_batch_of_one():
+    # GIVEN an open-loop float32 scenario that tumbles (float32 and float64 part in the last digits)
+    s = _scenario("p000-hover", FLOAT32, "initial.attitude=[0.3, -0.2, 0.1]", "initial.angular_velocity=[1.0, 2.0, -3.0]")
+    # WHEN it flies as a single run and as a batch of one with every row logged
+    single, batch = quadsim.simulate(s), simulate_batch([s], log_every=1)
+    # THEN the single run is the batch's log to the bit, with its columns, and it computed in float32
+    assert single.columns == batch.columns and single.status.label == "completed"
+    assert np.array_equal(single.data, batch.log[:, 0]) and single.steps == 10
+    f64 = quadsim.simulate(quadsim.load_scenario(s.to_dict(), ['simulation.precision="float64"']))
+    assert 0 < np.max(np.abs(single.data - f64.data)) < 1e-5
+
+
 @pytest.mark.parametrize("call,key,fragment", [
-    (lambda: quadsim.simulate(_scenario("p000-hover", FLOAT32)), "simulation.precision", "a single run computes"),
+    (lambda: quadsim.simulate(_scenario("step-pid", FLOAT32)), "simulation.precision", "a single run computes"),
+    (lambda: quadsim.simulate(_scenario("drop-terminal-velocity", FLOAT32)), "simulation.precision",
+     "no optional physics"),
     (lambda: simulate_closed_batch([_scenario("step-pid", FLOAT32)]), r"scenarios\[0\]\.simulation\.precision",
      "the closed-loop batch computes in float64"),
     (lambda: simulate_batch([_scenario("p000-hover", FLOAT32), _scenario("drop-terminal-velocity", FLOAT32)]),

@@ -182,3 +182,27 @@ values = [[0.0, 0.0, -10.0], [1.0, 0.5, -12.0]]
     assert not (work / "PWNED").exists() and not (work / "PWNED2").exists(), "nothing in a value ran"
     final = json.loads((work / "fly" / "summary.json").read_text())["final_state"]
     assert all(row[c] == final[c[len("final_"):]] for c in FINAL_COLUMNS)  # exact sweep: bit for bit
+
+
+def test_float32_rows_are_reproduced_by_quadsim_fly_bit_for_bit(small, tmp_path):
+    # GIVEN the small open-loop sweep in float32 (its rows come from the float32 batch)
+    text = open(small.source).read().replace("[set]\n", '[set]\n"simulation.precision" = "float32"\n')
+    sweep = load_sweep(write_sweep(tmp_path / "f32", text=text))
+    ids = (0, 101, 142)
+    rows = {r["run_id"]: r for r in _task(sweep, ids).rows}
+    flown = 0
+    for i in ids:
+        row = rows[i]
+        if row["status"] != "completed":
+            continue
+        # WHEN the row's own `quadsim fly` command flies it (a single float32 run: the batch of one)
+        cmd = fly_command(sweep, {k: row[k] for k in sweep.varied_keys}, row["seed"])
+        summary = _fly_final(cmd, tmp_path / str(i))
+        # THEN it gives the row's final state to the bit, and it did compute in float32
+        final = summary["final_state"]
+        for c in FINAL_COLUMNS:
+            assert row[c] == final[c[len("final_"):]], (i, c)
+        flown += 1
+    assert flown >= 2
+    f64 = {r["run_id"]: r for r in _task(small, ids).rows}
+    assert any(rows[i]["final_x"] != f64[i]["final_x"] for i in ids if rows[i]["status"] == "completed")

@@ -27,3 +27,11 @@ def singular_reason(t: float, cos_min: float) -> str:
 def diverged_reason(t: float) -> str:
     """Reason text of a DIVERGED run at time ``t`` [s]."""
     return f"state became non-finite at t = {t:.6g} s"
+
+
+def stop_reason(status: "RunStatus", t: float, cos_min: float) -> str:
+    """Reason text of a run that ended with ``status`` at time ``t`` [s] (empty when completed);
+    ``cos_min`` is the Euler form's singularity bound."""
+    if status is RunStatus.COMPLETED:
+        return ""
+    return diverged_reason(t) if status is RunStatus.DIVERGED else singular_reason(t, cos_min)

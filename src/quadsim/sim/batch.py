@@ -18,6 +18,7 @@ arrays, and its accuracy against float64 is measured in ``docs/batch.md``.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import NamedTuple
@@ -25,11 +26,13 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
+from quadsim._version import __version__
 from quadsim.integrate.batch import integrate_batch
 from quadsim.integrate.fixed import integrate_effects
 from quadsim.integrate.rk import kernel_stages
+from quadsim.integrate.status import RunStatus, stop_reason
 from quadsim.integrate.tableau import FIXED_STEP
-from quadsim.model.dynamics import EffectsWork, body_wrench
+from quadsim.model.dynamics import EULER_COS_PITCH_MIN, EffectsWork, body_wrench
 from quadsim.model.effects import stack_effects
 from quadsim.model.inputs import InputKind, rotor_speeds_at
 from quadsim.model.params import PV_SIZE
@@ -37,7 +40,7 @@ from quadsim.model.precision import DEFAULT_PRECISION, PRECISIONS
 from quadsim.model.plant import Command, effects_plant_row, plant_arrays, rotor_inputs, stack_rotors
 from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
-from quadsim.sim.result import column_names
+from quadsim.sim.result import SimResult, column_names, column_units
 from quadsim.sim.setup import Setup
 
 
@@ -265,3 +268,24 @@ def _fly_effects(setups: Sequence[Setup], log_every: int):
     stop_time = t[last]
     log = np.stack([table(np.full(n, t[r * log_every]), LOG[r]) for r in range(n_log)]) if n_log else None
     return table(stop_time, XF), status, stop_time, log
+
+
+def fly_one(setup: Setup, precision: str) -> SimResult:
+    """One open-loop run as the batch of one vehicle in ``precision``, every row logged: the single
+    run of a ``simulation.precision = "float32"`` scenario (:func:`quadsim.simulate`,
+    ``quadsim fly``), so that a float32 sweep's rows (the float32 batch) are reproduced by
+    ``quadsim fly BASE --set ...``. The setup must be one :func:`fly_batch` flies without optional
+    physics (a constant rotor command, a fixed-step integrator; the caller checks). Rows end at the
+    vehicle's last good row, with the status and reason of the sweep's row.
+    """
+    start = time.perf_counter()
+    b = fly_batch([setup], log_every=1, precision=precision)
+    wall = time.perf_counter() - start
+    status = RunStatus(int(b.status[0]))
+    last = int(np.searchsorted(setup.t_grid, b.stop_time[0]))
+    return SimResult(data=np.ascontiguousarray(b.log[: last + 1, 0]), columns=b.columns,
+                     units=column_units(setup.plant.rotors.n), status=status,
+                     reason=stop_reason(status, float(b.stop_time[0]) + setup.dt, EULER_COS_PITCH_MIN),
+                     frame=setup.frame.value, attitude_model=setup.model.name.lower(), integrator=setup.integrator,
+                     dt=setup.dt, duration=setup.duration, steps=last, wall_time_s=wall, scenario=setup.scenario,
+                     scenario_hash=setup.scenario_hash, version=__version__)

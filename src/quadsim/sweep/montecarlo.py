@@ -157,7 +157,7 @@ def batch_key(run: Run) -> tuple | None:
 
 
 def _run_batch(runs: list[Run]) -> dict[int, dict[str, Any]]:
-    from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
+    from quadsim.integrate.status import RunStatus, stop_reason
     from quadsim.model.dynamics import EULER_COS_PITCH_MIN
     from quadsim.run import simulate_batch
 
@@ -168,9 +168,7 @@ def _run_batch(runs: list[Run]) -> dict[int, dict[str, Any]]:
     out = {}
     for j, run in enumerate(runs):
         status = RunStatus(int(batch.status[j]))
-        t_bad = float(batch.stop_time[j]) + dt
-        reason = ("" if status is RunStatus.COMPLETED else diverged_reason(t_bad) if status is RunStatus.DIVERGED
-                  else singular_reason(t_bad, EULER_COS_PITCH_MIN))
+        reason = stop_reason(status, float(batch.stop_time[j]) + dt, EULER_COS_PITCH_MIN)
         final = {c: float(batch.final[j, k]) for c, k in zip(FINAL_COLUMNS, cols)}
         out[run.run_id] = _row(run.run_id, run.seed, run.values, status.label, reason, final)
     return out
