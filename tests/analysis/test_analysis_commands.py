@@ -77,6 +77,17 @@ def test_trim_forward_with_drag(capsys):
     assert data["states"]["pitch"] < 0 and data["inputs"]["omega_1"] > 0
 
 
+def test_trim_beyond_the_vehicles_own_rotor_limit_is_refused_without_omega_max(capsys):
+    # a 100 rad/s turn at 1 m/s banks the Crazyflie 84 deg on 6,500 rad/s rotors (its limit: 3,052)
+    code, out, err = run(capsys, "trim", "--vehicle", "crazyflie2", "--at", "turn:100", "--speed", "1")
+    assert code == 2 and out == "" and len(err.strip().splitlines()) == 1
+    assert err.startswith("quadsim: error: --at: turn 100 rad/s at 1 m/s needs omega_") and "3052.4 rad/s" in err
+    assert "--omega-max sets another" in err
+    # within the limit the same vehicle trims, and --omega-max still overrides the limit
+    assert run(capsys, "trim", "--vehicle", "crazyflie2", "--at", "turn:3", "--speed", "1")[0] == 0
+    assert run(capsys, "trim", "--vehicle", "crazyflie2", "--at", "turn:100", "--speed", "1", "--omega-max", "1e4")[0] == 0
+
+
 def test_trim_beyond_rotor_limit_is_one_line_exit_2(capsys):
     code, out, err = run(capsys, "trim", "--vehicle", "os4", "--at", "forward:30", "--omega-max", "250",
                          "--set", "vehicle.linear_drag=[0.25,0.3,0.4]")

@@ -32,7 +32,9 @@ def _add_condition(p: argparse.ArgumentParser) -> None:
     p.add_argument("--speed", type=float, default=0.0, help="horizontal speed of a turn [m/s]")
     p.add_argument("--heading-deg", type=float, default=0.0, help="direction of travel [deg]")
     p.add_argument("--yaw-deg", type=float, default=None, help="yaw [deg] (default: the heading when moving, else 0)")
-    p.add_argument("--omega-max", type=float, default=None, help="largest rotor speed [rad/s]; refuse trims beyond")
+    p.add_argument("--omega-max", type=float, default=None,
+                   help="largest rotor speed [rad/s]; refuse trims beyond (default: the scenario's "
+                        "actuators.rotor_speed_max, else the vehicle's default limit)")
     p.add_argument("--omega-min", type=float, default=0.0, help="smallest rotor speed [rad/s]")
 
 
@@ -140,7 +142,20 @@ def _check_unused_options(args, maneuver) -> None:
                                           f"track; its nose is --yaw-deg), got {args.heading_deg:g} deg")
 
 
-def _solve_trim(args, params, frame):
+def _rotor_speed_max(scenario, params) -> float:
+    """The trim's largest rotor speed without ``--omega-max`` [rad/s]: the scenario's
+    ``actuators.rotor_speed_max``, else the closed loop's default for the vehicle (the preset's
+    figure, else twice the hover speed: :func:`quadsim.io.control_spec.default_rotor_speed_max`)."""
+    from quadsim.io.control_spec import default_rotor_speed_max
+
+    act = scenario.actuators
+    if act is not None and act.rotor_speed_max is not None:
+        return float(act.rotor_speed_max)
+    hover = math.sqrt(params.hover_thrust / float(sum(params.rotors.k_F)))
+    return default_rotor_speed_max(scenario.vehicle.preset, hover)
+
+
+def _solve_trim(args, scenario, params, frame):
     from quadsim.analysis.summary import condition_in_frame, condition_label
     from quadsim.analysis.trim import TrimError, trim
 
@@ -155,10 +170,15 @@ def _solve_trim(args, params, frame):
     cond = condition_in_frame(maneuver, number, frame, speed=args.speed, heading_deg=args.heading_deg,
                               yaw_deg=args.yaw_deg)
     try:
-        return trim(params, cond, omega_max=args.omega_max, omega_min=args.omega_min)
+        # without --omega-max the vehicle's own limit: a trim its rotors cannot hold is refused
+        omega_max = args.omega_max if args.omega_max is not None else _rotor_speed_max(scenario, params)
+        return trim(params, cond, omega_max=omega_max, omega_min=args.omega_min)
     except TrimError as exc:
         # the reason names the condition in NED; the user gave it in ``frame``
         reason = exc.reason.replace(cond.label, condition_label(cond, frame))
+        if exc.key == "omega_max" and args.omega_max is None:  # the vehicle's limit, not an option given
+            raise InputError("--at", f"{reason}, the vehicle's rotor speed limit (actuators.rotor_speed_max or "
+                                     "its default; --omega-max sets another)") from None
         raise InputError(_TRIM_KEYS.get(exc.key, exc.key), reason) from None
 
 
@@ -217,8 +237,8 @@ def trim_command(args) -> int:
     """``quadsim trim SCENARIO | --vehicle PRESET [--at COND ...] [--format text|json] [-o FILE]``."""
     from quadsim.analysis.summary import format_trim
 
-    _, params, frame = _load(args)
-    op = _solve_trim(args, params, frame)
+    scenario, params, frame = _load(args)
+    op = _solve_trim(args, scenario, params, frame)
     _emit(format_trim(op, frame, args.format), args.out)
     return EXIT_OK
 
@@ -228,10 +248,10 @@ def linearize_command(args) -> int:
     from quadsim.analysis.linearize import linearize
     from quadsim.analysis.summary import format_linear_model
 
-    _, params, frame = _load(args)
+    scenario, params, frame = _load(args)
     if args.motor_lag is not None and not args.motor_lag > 0:
         raise InputError("--motor-lag", f"must be > 0 s, got {args.motor_lag:g}")
-    op = _solve_trim(args, params, frame)
+    op = _solve_trim(args, scenario, params, frame)
     lm = linearize(params, op, inputs=args.inputs, form=args.form, motor_lag=args.motor_lag, frame=frame)
     if args.outputs:
         names = tuple(n.strip() for n in args.outputs.split(",") if n.strip())
