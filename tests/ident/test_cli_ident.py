@@ -101,3 +101,22 @@ def test_identify_output_is_one_transaction(synthetic_flights, tmp_path, capsys)
     assert len(err.splitlines()) == 1 and "notes.txt" in err
     assert sorted(p.name for p in mine.iterdir()) == ["notes.txt"]
     assert sorted(p.name for p in tmp_path.iterdir() if p.name.startswith(".")) == []  # no staging left
+
+
+def test_an_unphysical_fit_keeps_its_diagnostics_and_writes_no_vehicle(tmp_path, capsys):
+    # GIVEN PX4's sample log with events: hover and gentle moves, too little roll excitation (its
+    # least-squares J_x comes out negative: once written as a vehicle.toml that quadsim refuses)
+    log = SHARED.parent / "px4-ulog" / "sample_px4_events.ulg"
+    if not log.exists():
+        pytest.skip(f"real flight data not found at {log.parent.resolve()} (shared/data beside the repository)")
+    out = tmp_path / "id"
+    # WHEN it is identified
+    code = main(["identify", str(log), "--mass", "1.5", "--preset", "f450", "-o", str(out), "--no-figures"])
+    err = [line for line in capsys.readouterr().err.splitlines() if not line.startswith("quadsim: warning:")]
+    # THEN one error line names the refused key and the files kept; no vehicle.toml is left
+    assert code == 2 and len(err) == 1, err
+    assert err[0].startswith("quadsim: error: the identified vehicle is not physical: vehicle.inertia: ")
+    assert "vehicle.toml not written" in err[0]
+    assert sorted(p.name for p in out.iterdir()) == ["identified.json", "report.md"]
+    fit = json.loads((out / "identified.json").read_text())
+    assert not fit["diagnostics"]["physical_checks"]["all_ok"]

@@ -58,6 +58,21 @@ def _read(paths: list[str]):
     return flights
 
 
+def _unloadable(iv) -> str | None:
+    """Why quadsim refuses the identified vehicle (the tables ``vehicle.toml`` is written from) as a
+    vehicle: its ScenarioError, or None."""
+    from quadsim.assemble.plant import build_params
+    from quadsim.io.errors import ScenarioError
+    from quadsim.io.scenario import load_scenario
+
+    try:
+        build_params(load_scenario({**iv.scenario_tables(), "input": {"hover": True},
+                                    "simulation": {"duration": 0.01}}))
+    except ScenarioError as exc:
+        return str(exc)
+    return None
+
+
 def identify_command(args) -> int:
     """Handler of ``quadsim identify``."""
     from quadsim.flightlog import FlightLogError
@@ -96,9 +111,14 @@ def identify_command(args) -> int:
 
     out = Path(args.out)
     vr = None
+    rejected = None
     try:
         with staged_output(out, owns=IDENTIFY_FILES) as stage:  # previous OUT kept on any failure
             write_vehicle(iv, stage)
+            rejected = _unloadable(iv)
+            if rejected is not None:  # the fit and its checks are kept, not a preset quadsim refuses
+                (stage / "vehicle.toml").unlink()
+                held = []
             if held:
                 from quadsim.ident.validate import validate
 
@@ -111,6 +131,10 @@ def identify_command(args) -> int:
         return _error(exc)
     except OSError as exc:
         return _error(f"-o: cannot write {out}: {exc.strerror or exc} (nothing written; {out} left as it was)")
+    if rejected is not None:
+        return _error(f"the identified vehicle is not physical: {rejected}; vehicle.toml not written (the fit and "
+                      f"its checks are in {out / 'identified.json'} and {out / 'report.md'}); the logs do not "
+                      "excite it enough to identify it")
     print(f"identified from {', '.join(iv.flights)} in {wall:.2f} s -> {out / 'vehicle.toml'}, "
           f"{out / 'identified.json'}, {out / 'report.md'}")
     for k, e in iv.values.items():
