@@ -80,3 +80,20 @@ def test_impossible_reference_is_refused_in_one_line(tmp_path):
     assert proc.returncode == 2, proc.stderr[-2000:]
     assert len(lines) == 1 and "reference.file" in lines[0] and "thrust" in lines[0], proc.stderr
     assert "Traceback" not in proc.stderr
+
+
+def test_a_truncated_csv_row_is_named_in_one_line(tmp_path):
+    from quadsim.traj.table import load_csv
+
+    # a file cut mid-row (a copy interrupted), a comment with commas that does not count
+    good = "t,x,y,z,yaw\n0,0,0,-1,0  # start, at rest\n1,0.5,0,-1,0\n"
+    (tmp_path / "ok.csv").write_text(good + "2,1,0,-1,0\n")
+    assert load_csv(tmp_path / "ok.csv").label == "table ok.csv"
+    (tmp_path / "cut.csv").write_text(good + "2,1,0\n")
+    try:
+        load_csv(tmp_path / "cut.csv")
+    except ValueError as exc:
+        msg = str(exc)
+    else:
+        raise AssertionError("a truncated row was accepted")
+    assert "\n" not in msg and msg.endswith("line 4 has 3 field(s), the header 5 (a truncated or malformed row: '2,1,0')")

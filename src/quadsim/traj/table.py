@@ -85,6 +85,17 @@ def spline_table(t, positions, yaw=None, label: str = "table") -> Reference:
     return pack_poly(breaks, coefs, label=label)
 
 
+def _check_row_widths(path: Path, text: str) -> None:
+    """ValueError naming the first row whose field count differs from the header's (a truncated or
+    malformed file; NumPy's own message is several lines long)."""
+    lines = [line.split("#")[0] for line in text.splitlines()]  # NumPy's comments
+    width = len(lines[0].split(","))
+    for i, line in enumerate(lines[1:], start=2):
+        if line.strip() and len(line.split(",")) != width:
+            raise ValueError(f"{path}: line {i} has {len(line.split(','))} field(s), the header {width} "
+                             f"(a truncated or malformed row: {line.strip()[:40]!r})")
+
+
 def load_csv(path: str | Path) -> Reference:
     """Reference from a CSV file with a header naming ``t, x, y, z`` and optionally ``yaw``.
 
@@ -101,6 +112,7 @@ def load_csv(path: str | Path) -> Reference:
         raise ValueError(f"{path}: not a UTF-8 text file (offset {exc.start}); a reference table is a CSV file") from None
     if not text.strip():
         raise ValueError(f"{path}: the file is empty (expected a header naming t, x, y, z, then rows)")
+    _check_row_widths(path, text)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")  # genfromtxt warns on a header without rows: reported below
         data = np.genfromtxt(io.StringIO(text), delimiter=",", names=True, dtype=np.float64)
