@@ -179,20 +179,6 @@ def _controller_row(ctrls, i):
     return impl
 
 
-def controller_view(ctrls, i: int):
-    """Vehicle ``i`` of stacked controller inputs, its state a view of row ``i`` (updated in place)."""
-    return type(ctrls)(ctrls.kind, ctrls.gains[i], ctrls.state[i])
-
-
-@overload(controller_view)
-def _controller_view(ctrls, i):
-    cls = ctrls.instance_class
-
-    def impl(ctrls, i):
-        return cls(ctrls.kind, ctrls.gains[i], ctrls.state[i])
-    return impl
-
-
 def controller_with(ctrls, gains: np.ndarray, state: np.ndarray):
     """Controller inputs of the kind of ``ctrls`` holding ``gains`` and ``state`` (one vehicle's buffers)."""
     return type(ctrls)(ctrls.kind, gains, state)

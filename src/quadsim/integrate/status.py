@@ -29,7 +29,7 @@ def diverged_reason(t: float) -> str:
     return f"state became non-finite at t = {t:.6g} s"
 
 
-def stop_reason(status: "RunStatus", t: float, cos_min: float) -> str:
+def stop_reason(status: RunStatus, t: float, cos_min: float) -> str:
     """Reason text of a run that ended with ``status`` at time ``t`` [s] (empty when completed);
     ``cos_min`` is the Euler form's singularity bound."""
     if status is RunStatus.COMPLETED:

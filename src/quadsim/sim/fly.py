@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from quadsim._version import __version__
-from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
+from quadsim.integrate.status import RunStatus, stop_reason
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN
 from quadsim.model.inputs import InputKind, rotor_speeds_at
 from quadsim.model.state import P_W, state_size
@@ -119,12 +119,8 @@ def closed_result(setup: Setup, status: RunStatus, last: int, X: np.ndarray, REF
     """
     k = last + 1
     t_stop = float(setup.t_grid[min(k, len(setup.t_grid) - 1)])
-    reason = ""
-    if status is RunStatus.DIVERGED:
-        reason = diverged_reason(t_stop)
-    elif status is RunStatus.SINGULAR:
-        reason = singular_reason(t_stop, EULER_COS_PITCH_MIN)
-    elif status is RunStatus.COMPLETED:
+    reason = stop_reason(status, t_stop, EULER_COS_PITCH_MIN)
+    if status is RunStatus.COMPLETED:
         reason = envelope_reason(setup.t_grid[:k], X[:k, P_W], REF[:k, :3])
         status = RunStatus.DIVERGED if reason else status
     held = RowCommands(np.zeros(1), np.ascontiguousarray(WCMD[:k, None, :]), int(InputKind.ROTOR_SPEED))

@@ -9,7 +9,7 @@ import numpy as np
 from quadsim.integrate.adaptive import ADAPTIVE_METHODS, integrate_adaptive
 from quadsim.integrate.fixed import integrate_effects, integrate_fixed
 from quadsim.integrate.rk import kernel_stages
-from quadsim.integrate.status import RunStatus, diverged_reason, singular_reason
+from quadsim.integrate.status import RunStatus, stop_reason
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN
 from quadsim.model.effects import Effects
@@ -88,9 +88,7 @@ def run_in_chunks(run_chunk: Callable[[int, int], tuple[int, int]], X: np.ndarra
         status = RunStatus(code)
         if status is not RunStatus.COMPLETED:
             t_bad = float(t_grid[last + 1])
-            reason = (diverged_reason(t_bad) if status is RunStatus.DIVERGED
-                      else singular_reason(t_bad, EULER_COS_PITCH_MIN))
-            return status, X[: last + 1], reason
+            return status, X[: last + 1], stop_reason(status, t_bad, EULER_COS_PITCH_MIN)
         i = stop
         if progress is not None:
             progress(float(t_grid[i]))
