@@ -16,7 +16,7 @@ SRC = Path(__file__).resolve().parents[2] / "src" / "quadsim"
 
 #: Bottom to top; the README's "Layout of the code" explains the order.
 LAYERS = (
-    ("_version", "_inputs"),
+    ("_version", "_inputs", "inline"),
     ("model",),
     ("integrate",),
     ("control", "traj"),
