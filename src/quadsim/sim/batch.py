@@ -26,7 +26,6 @@ from typing import NamedTuple
 import numpy as np
 from numba import njit, prange
 
-from quadsim._version import __version__
 from quadsim.integrate.batch import integrate_batch
 from quadsim.integrate.fixed import integrate_effects
 from quadsim.integrate.rk import kernel_stages
@@ -40,7 +39,7 @@ from quadsim.model.precision import DEFAULT_PRECISION, PRECISIONS
 from quadsim.model.plant import Command, effects_plant_row, plant_arrays, rotor_inputs, stack_rotors
 from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
-from quadsim.sim.result import SimResult, column_names, column_units
+from quadsim.sim.result import SimResult, column_names, column_units, run_result
 from quadsim.sim.setup import Setup
 
 
@@ -283,9 +282,6 @@ def fly_one(setup: Setup, precision: str) -> SimResult:
     wall = time.perf_counter() - start
     status = RunStatus(int(b.status[0]))
     last = int(np.searchsorted(setup.t_grid, b.stop_time[0]))
-    return SimResult(data=np.ascontiguousarray(b.log[: last + 1, 0]), columns=b.columns,
-                     units=column_units(setup.plant.rotors.n), status=status,
-                     reason=stop_reason(status, float(b.stop_time[0]) + setup.dt, EULER_COS_PITCH_MIN),
-                     frame=setup.frame.value, attitude_model=setup.model.name.lower(), integrator=setup.integrator,
-                     dt=setup.dt, duration=setup.duration, steps=last, wall_time_s=wall, scenario=setup.scenario,
-                     scenario_hash=setup.scenario_hash, version=__version__)
+    return run_result(setup, np.ascontiguousarray(b.log[: last + 1, 0]), b.columns,
+                      column_units(setup.plant.rotors.n), status,
+                      stop_reason(status, float(b.stop_time[0]) + setup.dt, EULER_COS_PITCH_MIN), wall)

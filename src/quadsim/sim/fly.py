@@ -21,7 +21,6 @@ from typing import Any
 
 import numpy as np
 
-from quadsim._version import __version__
 from quadsim.integrate.status import RunStatus, stop_reason
 from quadsim.model.dynamics import EULER_COS_PITCH_MIN
 from quadsim.model.inputs import InputKind, rotor_speeds_at
@@ -33,7 +32,7 @@ from quadsim.sim.compiling import compile_notices
 from quadsim.sim.events import run_events
 from quadsim.sim.metrics import REF_COLUMNS, evaluate
 from quadsim.sim.openloop import simulate_open_loop
-from quadsim.sim.result import SimResult, column_names, column_units
+from quadsim.sim.result import SimResult, column_names, column_units, run_result
 from quadsim.sim.sensors import RowCommands, sample_sensors
 from quadsim.sim.setup import Setup
 from quadsim.traj import RefKind
@@ -149,11 +148,7 @@ def make_result(setup: Setup, status: RunStatus, reason: str, X: np.ndarray, ome
         extra["events"] = run_events(setup.events, t, X, setup.model)
     if setup.sensors is not None:
         extra["sensors"] = sample_sensors(setup, t, X, commands)
-    result = SimResult(
-        data=table, columns=columns, units=units, status=status, reason=reason, frame=setup.frame.value,
-        attitude_model=setup.model.name.lower(), integrator=setup.integrator, dt=setup.dt, duration=setup.duration,
-        steps=k - 1, wall_time_s=wall, scenario=setup.scenario, scenario_hash=setup.scenario_hash,
-        version=__version__, **extra)
+    result = run_result(setup, table, columns, units, status, reason, wall, **extra)
     c = setup.control
     if c is None:
         return result

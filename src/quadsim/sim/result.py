@@ -9,6 +9,7 @@ from typing import Any
 
 import numpy as np
 
+from quadsim._version import __version__
 from quadsim.integrate.status import RunStatus
 
 #: Trajectory columns before the rotor speeds, with units (the results-file contract).
@@ -189,3 +190,14 @@ class SimResult:
         if self.status is not RunStatus.COMPLETED:
             out["stopped_at"] = float(self.data[-1, 0])
         return out
+
+
+def run_result(setup, data: np.ndarray, columns: tuple[str, ...], units: dict[str, str], status: RunStatus,
+               reason: str, wall: float, **extra: Any) -> SimResult:
+    """The :class:`SimResult` of a run of ``setup`` (a :class:`quadsim.sim.setup.Setup`): its rows
+    ``data`` with ``columns`` and ``units``, how it ended, the wall time [s], the setup's settings
+    and provenance; ``extra`` fields (events, sensors) as given."""
+    return SimResult(data=data, columns=columns, units=units, status=status, reason=reason, frame=setup.frame.value,
+                     attitude_model=setup.model.name.lower(), integrator=setup.integrator, dt=setup.dt,
+                     duration=setup.duration, steps=data.shape[0] - 1, wall_time_s=wall, scenario=setup.scenario,
+                     scenario_hash=setup.scenario_hash, version=__version__, **extra)
