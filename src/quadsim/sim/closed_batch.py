@@ -125,9 +125,9 @@ def keep_vehicle(model: int, log, code: int, l: int, i: int, out, logs, every: i
     for k in range(OMEGA.shape[1]):
         OMF[i, k] = OMEGA[l, k]
     F = figures_start(1)  # the figures of the vectorised batch, from the log's rows
-    XT = X.T  # (nx, rows): the layout of cos_tilt
+    XT, RT = X.T, REF.T  # (nx, rows), (4, rows): the layout of cos_tilt and col3
     for r in range(l + 1):
-        figures_row(F, 0, col3(XT, I_P, r), col3(REF.T, 0, r), col3(XT, I_P, 0), cos_tilt(model, XT, r))
+        figures_row(F, 0, col3(XT, I_P, r), col3(RT, 0, r), col3(XT, I_P, 0), cos_tilt(model, XT, r))
     figures_end(F, 0, l + 1, FIG, i)
     if logs.X.shape[0] > 0 and every > 1:
         for rr in range(l // every + 1):
