@@ -8,8 +8,8 @@ Trains on ``--envs`` vehicles of ``quadsim/Hover-v0`` / ``quadsim/Track-v0`` (th
 preset by default) until ``--env-steps`` agent steps or ``--time-limit`` seconds, validating the
 deterministic policy every ``--eval-every`` iterations and at the end on ``--eval-envs``
 episodes (validation seeds; validation time is not training time). It keeps the validated policy
-with the lowest mean position error over the second half of the episodes (none crashed; ``--last``:
-the last policy) and reports that policy on ``--test-envs`` fresh episodes (test seeds, apart
+with the lowest mean position error over the second half of the episodes (``--select whole``: over
+the whole episodes; none crashed; ``--last``: the last policy) and reports that policy on ``--test-envs`` fresh episodes (test seeds, apart
 from the training and validation seeds). Writes into ``--out``: ``policy.npz``
 (scripts/fly_policy.py reads it), ``curve.csv`` (one row per iteration), ``eval.csv`` (the
 validations), ``learning_curve.png``, ``summary.json`` (hyper-parameters, wall times, load,
@@ -45,6 +45,11 @@ ENV_IDS = {"hover": "quadsim/Hover-v0", "track": "quadsim/Track-v0"}
 #: numbers), plus ``--seed``: apart from each other and from the training's (``--seed`` + vehicle).
 VALIDATION_SEED = 10_000_000
 TEST_SEED = 20_000_000
+#: The validation error each ``--select`` keeps the policy by.
+SELECT_KEYS = {"second-half": "error_second_half", "whole": "error_mean"}
+#: Hover starts for the hold test of a hover policy (``test_hold`` in summary.json): within 5 cm,
+#: 5 cm/s, 2 deg and 0.1 rad/s per axis of the target, instead of the task's reach-and-hold box.
+HOLD_START = {"start_position": 0.05, "start_velocity": 0.05, "start_tilt_deg": 2.0, "start_rate": 0.1}
 
 
 def parse(argv=None) -> argparse.Namespace:
@@ -78,6 +83,11 @@ def parse(argv=None) -> argparse.Namespace:
     ap.add_argument("--test-envs", type=int, default=256, help="fresh test episodes of the final policy")
     ap.add_argument("--last", action="store_true",
                     help="keep the last policy (default: the one with the lowest validation error, second half)")
+    ap.add_argument("--precision", choices=("float64", "float32"), default="float64",
+                    help="the env's physics float type (docs/gym.md, Precision)")
+    ap.add_argument("--select", choices=("second-half", "whole"), default="second-half",
+                    help="which validation error picks the kept policy: over the second half of the episodes "
+                         "or over the whole episodes")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--out", default="out/ppo", help="output folder (created; out/ is git-ignored)")
     ap.add_argument("--quiet", action="store_true")
@@ -98,13 +108,17 @@ def config(args) -> "PPOConfig":  # noqa: F821
 
 def env_options(args) -> dict:
     opts = {"task": args.task, "action": args.action, "max_steps": args.max_steps, "scenario": CRAZYFLIE21}
+    if args.precision != "float64":
+        opts["precision"] = args.precision
     if args.task == "track":
         opts["shape"] = args.shape
     return opts
 
 
-def plot_curve(curve: list[dict], evals: list[dict], title: str, path: Path, chosen: dict | None = None) -> None:
-    """Training episodes' mean position error and the evaluations' against wall time (log scale)."""
+def plot_curve(curve: list[dict], evals: list[dict], title: str, path: Path, chosen: dict | None = None,
+               chosen_key: str = "error_second_half") -> None:
+    """Training episodes' mean position error and the evaluations' against wall time (log scale);
+    the kept policy ``chosen`` marked on its ``chosen_key`` validation error."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -123,7 +137,7 @@ def plot_curve(curve: list[dict], evals: list[dict], title: str, path: Path, cho
         ax2.semilogy([e["wall_s"] / 60 for e in evals], [100 * e["error_second_half"] for e in evals], "s--", ms=3,
                      label="validation, second half")
     if chosen is not None:
-        ax2.semilogy([chosen["wall_s"] / 60], [100 * chosen["error_second_half"]], "k*", ms=9, label="kept policy")
+        ax2.semilogy([chosen["wall_s"] / 60], [100 * chosen[chosen_key]], "k*", ms=9, label="kept policy")
     ax2.axhline(5.0, color="k", lw=0.8, ls=":")
     ax2.set_xlabel("training wall time [min]")
     ax2.set_ylabel("mean position error [cm]")
@@ -133,6 +147,14 @@ def plot_curve(curve: list[dict], evals: list[dict], title: str, path: Path, cho
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def hold_line(hold: dict | None) -> str:
+    """The hold test's part of the closing line (hover policies)."""
+    if hold is None:
+        return ""
+    return (f"; from hover starts ({hold['episodes']} episodes): mean position error {100 * hold['error_mean']:.2f} cm "
+            f"(second half {100 * hold['error_second_half']:.2f}), crashed {hold['crashed']}")
 
 
 def main(argv=None) -> int:
@@ -168,7 +190,7 @@ def main(argv=None) -> int:
     t0 = time.perf_counter()
     eval_time = 0.0
 
-    best: list = [math.inf, None, None]  # validation error (second half), policy, its evaluation
+    best: list = [math.inf, None, None]  # validation error (--select), policy, its evaluation
 
     def run_eval(log_wall: float) -> dict:
         nonlocal eval_time
@@ -178,8 +200,9 @@ def main(argv=None) -> int:
         eval_time += time.perf_counter() - te
         res.update(iteration=learner.iteration, env_steps=learner.env_steps, wall_s=log_wall)
         evals.append(res)
-        if res["crashed"] == 0 and res["error_second_half"] < best[0]:
-            best[:] = [res["error_second_half"], policy, res]
+        error = res[SELECT_KEYS[args.select]]
+        if res["crashed"] == 0 and error < best[0]:
+            best[:] = [error, policy, res]
         if not args.quiet:
             print(f"  validation @ {log_wall:6.1f} s: error {100 * res['error_mean']:.2f} cm (second half "
                   f"{100 * res['error_second_half']:.2f} cm), crashed {res['crashed']}/{res['episodes']}", flush=True)
@@ -211,6 +234,10 @@ def main(argv=None) -> int:
     final = evaluate(policy, make_env(meta, num_envs=args.test_envs), seed=TEST_SEED + args.seed,
                      steps=args.max_steps)
     test_wall = time.perf_counter() - te
+    hold = None
+    if args.task == "hover":  # the same policy holding from hover starts (HOLD_START), other test seeds
+        hold = evaluate(policy, make_env(meta, num_envs=args.test_envs, **HOLD_START), seed=TEST_SEED + 1_000_000
+                        + args.seed, steps=args.max_steps)
     policy.meta = {**meta, "train": {"env_steps": learner.env_steps, "wall_s": train_wall,
                                      "chosen_iteration": chosen["iteration"], "validation": chosen, "test": final}}
     save_policy(out / "policy.npz", policy)
@@ -221,21 +248,21 @@ def main(argv=None) -> int:
             w.writerows(rows)
     title = (f"PPO, {args.task}{' ' + args.shape if args.task == 'track' else ''}, {args.action}, crazyflie21, "
              f"{cfg.num_envs} envs: {learner.env_steps / 1e6:.1f} M steps in {train_wall / 60:.1f} min")
-    plot_curve(curve, evals, title, out / "learning_curve.png", chosen)
+    plot_curve(curve, evals, title, out / "learning_curve.png", chosen, SELECT_KEYS[args.select])
     result, err = fly(policy, seed=TEST_SEED + args.seed)  # the first test start
     quadsim.write_results(result, out / "flight")
     summary = {"args": vars(args), "ppo": dataclasses.asdict(cfg), "iterations": learner.iteration,
                "env_steps": learner.env_steps, "train_wall_s": train_wall, "eval_wall_s": eval_time,
                "test_wall_s": test_wall, "total_wall_s": time.perf_counter() - t_start,
                "loadavg_start": load, "loadavg_end": os.getloadavg(), "chosen": chosen, "test": final,
-               "flight_error_mean": err}
+               "test_hold": hold, "hold_start": HOLD_START if hold is not None else None, "flight_error_mean": err}
     (out / "summary.json").write_text(json.dumps(summary, indent=2, default=str) + "\n")
     print(f"trained {learner.env_steps / 1e6:.2f} M steps in {train_wall:.1f} s (+{eval_time:.1f} s validation, "
           f"{summary['total_wall_s']:.1f} s in all; load {load[0]:.1f} -> {os.getloadavg()[0]:.1f}); the policy of "
           f"iteration {chosen['iteration']} ({chosen['wall_s']:.1f} s) on {final['episodes']} fresh test "
           f"episodes: mean position error {100 * final['error_mean']:.2f} cm (median {100 * final['error_median']:.2f}, "
           f"second half {100 * final['error_second_half']:.2f}, final {100 * final['error_final']:.2f}), crashed "
-          f"{final['crashed']}; wrote {out}/ (quadsim view {out / 'flight'})")
+          f"{final['crashed']}{hold_line(hold)}; wrote {out}/ (quadsim view {out / 'flight'})")
     return 0
 
 

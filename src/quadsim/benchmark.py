@@ -264,15 +264,22 @@ def case_circle_rotorpy(n: int, steps: int, repeats: int) -> tuple[float, str]:
 GYM_SUB_STEPS = 10
 
 
-def case_gym_vector(action: str, n: int, steps: int, repeats: int) -> tuple[float, str]:
+def case_gym_vector(action: str, n: int, steps: int, repeats: int, precision: str = "float64",
+                    integrator: str = "rk4") -> tuple[float, str]:
     """The Gymnasium vector env (optional `gym` extra), hover task, ``steps`` physics steps =
-    ``steps / 10`` env steps of the whole ``step`` (scaling, batch kernel, observation, reward, autoreset)."""
+    ``steps / 10`` env steps of the whole ``step`` (scaling, batch kernel, observation, reward, autoreset),
+    its physics in ``precision`` with ``integrator``."""
+    import copy
+
     import gymnasium as gym
 
     import quadsim.gym  # noqa: F401
+    from quadsim.gym.core import DEFAULT_BASE
 
+    base = copy.deepcopy(DEFAULT_BASE)
+    base["simulation"]["integrator"] = integrator
     env = gym.make_vec("quadsim/Hover-v0", num_envs=n, vectorization_mode="vector_entry_point", action=action,
-                       max_steps=10 ** 9, max_distance=1e9)
+                       max_steps=10 ** 9, max_distance=1e9, scenario=base, precision=precision)
     env.reset(seed=0)
     A = np.zeros(env.action_space.shape, dtype=np.float32)
 
@@ -280,16 +287,18 @@ def case_gym_vector(action: str, n: int, steps: int, repeats: int) -> tuple[floa
         for _ in range(steps // GYM_SUB_STEPS):
             env.step(A)
 
-    return _time(run, repeats), f"gym vector env, {action}, 100 Hz agent / 1 kHz physics (env-steps/s = 1/10)"
+    return _time(run, repeats), (f"gym vector env, {action}, {integrator.upper()} in {precision}, 100 Hz agent / "
+                                 f"1 kHz physics (env-steps/s = 1/10)")
 
 
 
 
-def case_gym_crazyflow(n: int, steps: int, repeats: int) -> tuple[float, str]:
+def case_gym_crazyflow(n: int, steps: int, repeats: int, integrator: str = "default") -> tuple[float, str]:
     """crazyflow's vector env (optional `bench` extra) on the hover task of the gym rows: its
     ``ReachPosEnv`` with first-principles dynamics, 100 Hz env over 1 kHz physics (its simulator
-    built at 1 kHz), JAX on the CPU, hover thrust and level attitude (its vector env takes
-    thrust + attitude or force-torque, no rotor speeds); ``steps`` physics steps = ``steps / 10`` env steps."""
+    built at 1 kHz), JAX on the CPU (float32), hover thrust and level attitude (its vector env takes
+    thrust + attitude or force-torque, no rotor speeds); ``steps`` physics steps = ``steps / 10`` env
+    steps. ``integrator``: its default (explicit Euler) or ``"rk4"``."""
     _use_bench_site()
     os.environ.setdefault("JAX_PLATFORMS", "cpu")
     import functools
@@ -300,7 +309,8 @@ def case_gym_crazyflow(n: int, steps: int, repeats: int) -> tuple[float, str]:
     from crazyflow.envs import ReachPosEnv
     from crazyflow.sim import Sim
 
-    drone_env.Sim = functools.partial(Sim, freq=1000)  # its env builds the simulator at its 500 Hz default
+    options = {} if integrator == "default" else {"integrator": integrator}
+    drone_env.Sim = functools.partial(Sim, freq=1000, **options)  # its env builds the simulator at its 500 Hz default
     scratch_dir = tempfile.mkdtemp(prefix="quadsim-bench-")  # MuJoCo writes MUJOCO_LOG.TXT into the working folder
     atexit.register(shutil.rmtree, scratch_dir, True)
     os.chdir(scratch_dir)
@@ -316,13 +326,17 @@ def case_gym_crazyflow(n: int, steps: int, repeats: int) -> tuple[float, str]:
         jax.block_until_ready(out[0]["pos"])
 
     return _time(run, repeats), (f"crazyflow {importlib.metadata.version('crazyflow')} ReachPosEnv, JAX "
-                                 f"{jax.__version__} CPU, attitude actions, 100 Hz env / 1 kHz physics")
+                                 f"{jax.__version__} CPU, attitude actions, {str(env.sim.integrator).upper()}, "
+                                 "100 Hz env / 1 kHz physics")
 
 
 CASES = {
     "gym_vector_rotor_speed": lambda n, s, r: case_gym_vector("rotor_speed", n, s, r),
     "gym_vector_ctbr": lambda n, s, r: case_gym_vector("ctbr", n, s, r),
+    "gym_vector_rotor_speed_float32": lambda n, s, r: case_gym_vector("rotor_speed", n, s, r, "float32"),
+    "gym_vector_rotor_speed_float32_euler": lambda n, s, r: case_gym_vector("rotor_speed", n, s, r, "float32", "euler"),
     "gym_crazyflow": case_gym_crazyflow,
+    "gym_crazyflow_rk4": lambda n, s, r: case_gym_crazyflow(n, s, r, "rk4"),
     "circle_quadsim": case_circle_quadsim,
     "circle_rotorpy": case_circle_rotorpy,
     "open_loop_rk4": case_open_loop_rk4,
@@ -428,10 +442,30 @@ def _c_reference(n_batch: int, steps_single: int, steps_batch: int) -> dict[str,
 def gym_plan(quick: bool = False) -> list[tuple[str, int, int]]:
     """The vector-env rows of :func:`run` (case, vehicles, physics steps), crazyflow's included."""
     plan = []
-    for case in ("gym_vector_rotor_speed", "gym_vector_ctbr", "gym_crazyflow"):
-        plan += [(case, 1, 2_000 if quick else 20_000)] if case != "gym_crazyflow" else []
+    for case in GYM_CASES:
+        plan += [(case, 1, 2_000 if quick else 20_000)] if case in ("gym_vector_rotor_speed", "gym_vector_ctbr") else []
         plan += [(case, 1024, 200 if quick else 1_000), (case, 16_384, 100 if quick else 300)]
     return plan
+
+
+#: The vector-env cases, quadsim's then crazyflow's.
+GYM_CASES = ("gym_vector_rotor_speed", "gym_vector_ctbr", "gym_vector_rotor_speed_float32",
+             "gym_vector_rotor_speed_float32_euler", "gym_crazyflow", "gym_crazyflow_rk4")
+
+
+def crazyflow_ratio(row: Row, rows: list[Row]) -> str:
+    """A quadsim vector-env row against crazyflow's rows at the same N: its default (explicit Euler,
+    float32) and, for quadsim's RK4 rows, crazyflow with RK4 (the same integrator)."""
+    speed = {(r.case, r.n_vehicles): r.vehicle_steps_per_s for r in rows
+             if r.case.startswith("gym_crazyflow") and r.seconds == r.seconds}
+    parts = []
+    if ("gym_crazyflow", row.n_vehicles) in speed:
+        both = " (both Euler)" if row.case.endswith("_euler") else " (its default: Euler)"
+        parts.append(f"{row.vehicle_steps_per_s / speed['gym_crazyflow', row.n_vehicles]:.1f}x crazyflow{both}")
+    if not row.case.endswith("_euler") and ("gym_crazyflow_rk4", row.n_vehicles) in speed:
+        parts.append(f"{row.vehicle_steps_per_s / speed['gym_crazyflow_rk4', row.n_vehicles]:.1f}x crazyflow "
+                     "with RK4")
+    return "".join(p + "; " for p in parts)
 
 
 def run(quick: bool = False, progress=None) -> list[Row]:
@@ -487,7 +521,6 @@ def format_table(rows: list[Row]) -> str:
            for r in rows if r.case.startswith("circle_") and r.seconds == r.seconds}
     lines = [f"machine: {platform.machine()}, {os.cpu_count()} cores, {platform.processor() or platform.platform()}",
              f"{'case':26s} {'vehicles':>9s} {'steps':>9s} {'seconds':>9s} {'vehicle-steps/s':>16s} {'peak RSS MB':>12s}  ratio / note"]
-    crazyflow = {r.n_vehicles: r.vehicle_steps_per_s for r in rows if r.case == "gym_crazyflow" and r.seconds == r.seconds}
     for r in rows:
         ratio = ""
         if r.case == "open_loop_rk4" and r.n_vehicles in ref:
@@ -502,8 +535,8 @@ def format_table(rows: list[Row]) -> str:
             ratio = f"{single.seconds / r.seconds:.2f}x the single path; "
         if r.case == "closed_loop_pid_effects" and r.n_vehicles in plain:
             ratio = f"{r.vehicle_steps_per_s / plain[r.n_vehicles]:.2f}x the plain PID batch at this N; "
-        if r.case.startswith("gym_vector") and r.n_vehicles in crazyflow:
-            ratio = f"{r.vehicle_steps_per_s / crazyflow[r.n_vehicles]:.1f}x crazyflow; "
+        if r.case.startswith("gym_vector"):
+            ratio = crazyflow_ratio(r, rows)
         if r.case in rtf:
             ratio = f"real-time factor {rtf[r.case]:.4g}"
             if r.case == "circle_quadsim" and "circle_rotorpy" in rtf:

@@ -25,3 +25,19 @@ def test_the_float32_batch_row_has_its_ratio_to_the_float64_batch():
     assert line.startswith("open_loop_rk4_float32")
     ratio = rows[1].vehicle_steps_per_s / rows[0].vehicle_steps_per_s
     assert f"{ratio:.2f}x the float64 batch (goal >= 1.7x); " in line
+
+
+def test_vector_env_rows_are_compared_with_crazyflow_of_the_same_integrator():
+    """The float32 rows run (a small vector env); the crazyflow rows are given (its package is an
+    optional extra): RK4 rows get both ratios, the Euler row the Euler one only."""
+    from quadsim.benchmark import Row, crazyflow_ratio
+
+    rk4, euler = (_run_child(case, 16, 40, 1) for case in ("gym_vector_rotor_speed_float32",
+                                                           "gym_vector_rotor_speed_float32_euler"))
+    assert "RK4 in float32" in rk4.note and "EULER in float32" in euler.note
+    cf = [Row("gym_crazyflow", 16, 40, 1.0, 640.0, 1.0, ""), Row("gym_crazyflow_rk4", 16, 40, 2.0, 320.0, 1.0, "")]
+    rows = [rk4, euler, *cf]
+    assert crazyflow_ratio(rk4, rows) == (f"{rk4.vehicle_steps_per_s / 640:.1f}x crazyflow (its default: Euler); "
+                                          f"{rk4.vehicle_steps_per_s / 320:.1f}x crazyflow with RK4; ")
+    assert crazyflow_ratio(euler, rows) == f"{euler.vehicle_steps_per_s / 640:.1f}x crazyflow (both Euler); "
+    assert crazyflow_ratio(rk4, [rk4]) == ""

@@ -20,6 +20,17 @@ def test_check_env(env_id, action):
     check_env(env.unwrapped, skip_render_check=True)
 
 
+@pytest.mark.parametrize("action", ["rotor_speed", "ctbr"])
+def test_check_env_float32_physics(action):
+    env = gym.make("quadsim/Hover-v0", action=action, max_steps=50, precision="float32")
+    assert env.unwrapped.core.sim.precision == "float32"
+    check_env(env.unwrapped, skip_render_check=True)
+    base = {**DEFAULT_BASE, "simulation": {**DEFAULT_BASE["simulation"], "precision": "float32"}}
+    assert gym.make("quadsim/Hover-v0", scenario=base).unwrapped.core.sim.precision == "float32"
+    with pytest.raises(ValueError, match="simulation.precision: unknown 'float16'"):
+        gym.make("quadsim/Hover-v0", precision="float16")
+
+
 def _episode(env, seed, n=120):
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)
@@ -42,13 +53,14 @@ def test_same_seed_same_episode():
     assert not np.array_equal(a[0], c[0])
 
 
-@pytest.mark.parametrize("n", [4, PARALLEL_MIN_VEHICLES + 3])
+@pytest.mark.parametrize("n, precision", [(4, "float64"), (PARALLEL_MIN_VEHICLES + 3, "float64"),
+                                          (2 * PARALLEL_MIN_VEHICLES + 3, "float32")])
 @pytest.mark.parametrize("action", ["rotor_speed", "ctbr"])
-def test_vector_env_equals_single_envs_to_the_bit(action, n):
+def test_vector_env_equals_single_envs_to_the_bit(action, n, precision):
     """Over autoresets too (short episodes, random actions, the recover task's crashes); serial
-    kernels (4 vehicles) and parallel ones (several blocks)."""
+    kernels (4 vehicles) and parallel ones (several blocks), the physics in float64 or float32."""
     seed, steps = 11, 60
-    options = dict(action=action, max_steps=25)
+    options = dict(action=action, max_steps=25, precision=precision)
     venv = gym.make_vec("quadsim/Recover-v0", num_envs=n, vectorization_mode="vector_entry_point", **options)
     assert venv.unwrapped.core.sim._parallel == (n >= PARALLEL_MIN_VEHICLES)
     assert venv.metadata["autoreset_mode"] is gym.vector.AutoresetMode.SAME_STEP

@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 
@@ -132,15 +134,16 @@ def test_effects_batch_equals_single_to_the_bit():
     assert batch.X.shape[1] > 13  # motor speeds are states
 
 
+@pytest.mark.parametrize("precision", ["float64", "float32"])
 @pytest.mark.parametrize("action", ["rotor_speed", "ctbr"])
-def test_blocks_with_resets_and_a_broken_vehicle_equal_singles_to_the_bit(action):
+def test_blocks_with_resets_and_a_broken_vehicle_equal_singles_to_the_bit(action, precision):
     """Several structure-of-arrays blocks (the last one partial), vehicles reset at different
     times (so a block mixes step lengths (k + 1) dt - k dt) and one vehicle that breaks: each row
-    equals a serial single simulator driven the same way."""
+    equals a serial single simulator driven the same way, in either precision."""
     from quadsim.integrate.batch import BLOCK
 
-    setup = scenario_setup(GYM_BASE)
-    n = 2 * BLOCK + 5
+    setup = dataclasses.replace(scenario_setup(GYM_BASE), precision=precision)
+    n = (2 * BLOCK if precision == "float64" else 4 * BLOCK) + 5
     rng = np.random.default_rng(9)
     batch = BatchSimulator(setup, n, action=action, control_hz=100.0)
     assert batch._parallel
@@ -170,3 +173,58 @@ def test_blocks_with_resets_and_a_broken_vehicle_equal_singles_to_the_bit(action
     np.testing.assert_array_equal(batch.X, np.array([s.state for s in singles]))
     np.testing.assert_array_equal(batch.status, [int(s.status) for s in singles])
     np.testing.assert_array_equal(batch.time, [s.time for s in singles])
+
+
+def _hover_flight(sim: BatchSimulator) -> BatchSimulator:
+    """Two seconds of CTBR set points about hover from a tilted, spinning start."""
+    setup = sim.setup
+    x0 = setup.x0.copy()
+    x0[6:10] = [np.cos(0.15), np.sin(0.15), 0.0, 0.0]
+    x0[10:13] = [1.0, -0.5, 0.3]
+    sim.reset(state=x0)
+    m_g = setup.control.nominal.hover_thrust
+    for k in range(200):
+        sim.step(np.tile([m_g * (1.0 + 0.1 * np.sin(0.1 * k)), 0.5 * np.cos(0.05 * k), -0.3, 0.2], (sim.n, 1)))
+    return sim
+
+
+def _ctbr(precision: str, n: int = 1, params=None) -> BatchSimulator:
+    setup = scenario_setup(GYM_BASE, (f'simulation.precision="{precision}"',))
+    return BatchSimulator(setup, n, action="ctbr", control_hz=100.0, params=params)
+
+
+def test_float32_physics_steps_in_float32_close_to_float64():
+    """``simulation.precision = "float32"``: the state after each step is a float32 state (the
+    physics computed in float32), within float32 round-off of the float64 flight; the attitude
+    stays a unit quaternion."""
+    f64, f32 = _hover_flight(_ctbr("float64")), _hover_flight(_ctbr("float32"))
+    assert f32.precision == "float32" and f64.precision == "float64"
+    x32, x64 = f32.X[0], f64.X[0]
+    np.testing.assert_array_equal(x32, x32.astype(np.float32))  # representable: computed in float32
+    assert not np.array_equal(x64, x64.astype(np.float32))
+    assert np.abs(x64[:3] - [0.0, 0.0, -1.0]).max() > 0.05  # it flew somewhere
+    np.testing.assert_allclose(x32[:3], x64[:3], atol=2e-4)  # position [m]
+    np.testing.assert_allclose(x32[3:6], x64[3:6], atol=2e-4)  # velocity [m/s]
+    np.testing.assert_allclose(x32[10:13], x64[10:13], atol=2e-3)  # rates [rad/s]
+    assert np.linalg.norm(x32[6:10]) == pytest.approx(1.0, abs=1e-6)
+
+
+def test_float32_set_params_reach_the_kernel():
+    """Per-vehicle parameters (the kernel keeps them by block, in float32): vehicle i of a batch
+    flies the mass ``set_params`` gave it, as a single simulator built with that mass."""
+    n = PARALLEL_MIN_VEHICLES + 3
+    nominal = _hover_flight(_ctbr("float32", n))
+    heavy = dataclasses.replace(nominal.setup.plant, mass=nominal.setup.plant.mass * 1.2)
+    changed = _ctbr("float32", n)
+    changed.set_params(n - 1, heavy)
+    _hover_flight(changed)
+    single = _hover_flight(_ctbr("float32", 1, params=[heavy]))
+    assert not np.array_equal(single.X[0], nominal.X[n - 1])  # the mass matters
+    np.testing.assert_array_equal(changed.X[n - 1], single.X[0])
+    np.testing.assert_array_equal(changed.X[: n - 1], nominal.X[: n - 1])
+
+
+def test_float32_with_optional_physics_is_refused():
+    setup = dataclasses.replace(scenario_setup("motors-geometric"), precision="float32")
+    with pytest.raises(ValueError, match="simulation.precision: \"float32\" steps the papers' plant only"):
+        BatchSimulator(setup, 2)

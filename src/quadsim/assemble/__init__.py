@@ -29,6 +29,7 @@ from quadsim.assemble.sensors import event_setup, sensor_setup
 from quadsim.io.errors import ScenarioError
 from quadsim.model.effects import EP_W_MAX, EP_W_MIN
 from quadsim.model.frames import Frame
+from quadsim.model.precision import DEFAULT_PRECISION
 from quadsim.model.state import AttitudeModel
 from quadsim.sim.openloop import motor_initial_state
 from quadsim.sim.setup import Setup
@@ -64,7 +65,8 @@ def assemble(scenario, folder: Path | None = None) -> Setup:
     x0 = initial_state(scenario, model)
     common = dict(name=scenario.name or "run", frame=Frame(sim.frame), model=model,
                   t_grid=time_grid(sim.duration, sim.dt), dt=sim.dt, duration=sim.duration,
-                  integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol, sensors=sensor_setup(scenario),
+                  integrator=sim.integrator, rtol=sim.rtol, atol=sim.atol,
+                  precision=sim.precision or DEFAULT_PRECISION, sensors=sensor_setup(scenario),
                   events=event_setup(scenario))
     if not scenario.closed_loop:
         command = build_command(scenario, params)

@@ -23,14 +23,16 @@ and ``-crash_penalty`` on the step that terminates. **Termination**: below the g
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 from typing import Any
 
+import numba
 import numpy as np
 
 from quadsim.gym.kernels import (START_DRAWS, START_DRAWS_THROWN, moving_targets, observe, scale_actions,
-                                 start_states, step_outputs)
+                                 start_states, step_outputs, step_outputs_parallel)
 from quadsim.gym.randomize import Randomizer
 from quadsim.gym.simulators import scenario_setup
 from quadsim.model.state import AttitudeModel
@@ -43,6 +45,11 @@ SHAPES = ("figure8", "circle")
 #: Samples per sensor-noise block of the ``imu`` option (:class:`~quadsim.sim.step_sensors.SensorReadout`):
 #: 6 KB per vehicle instead of the single run's whole table.
 IMU_NOISE_BLOCK = 64
+
+#: From this many vehicles the vector env computes its observations and rewards in parallel
+#: (:func:`~quadsim.gym.kernels.step_outputs_parallel`; the same numbers): below it a second
+#: parallel region per step costs more than it saves.
+PARALLEL_OUTPUTS_MIN = 4096
 
 #: The default base scenario: the Crazyflie 2 with a geometric controller (its gains and limits
 #: serve the closed-loop action modes), 1 kHz physics.
@@ -84,6 +91,7 @@ class TaskConfig:
     offset_max: float = 1.0  # m from the target at |a| = 1 (POSITION)
     randomize: tuple[dict[str, Any], ...] = field(default_factory=tuple)  # [[vary]] tables of sweep files
     imu: bool = False  # append the IMU's last reading (acc, gyro, 6) to the observation; needs [sensors.imu]
+    precision: str | None = None  # physics float type, "float64" or "float32"; None: the scenario's simulation.precision
 
     def __post_init__(self) -> None:
         if self.task not in TASKS:
@@ -127,6 +135,8 @@ class TaskCore:
         self.cfg = cfg = task_config(**options)
         self.base = DEFAULT_BASE if scenario is None else scenario
         setup = scenario_setup(self.base)
+        if cfg.precision is not None:
+            setup = dataclasses.replace(setup, precision=cfg.precision)
         if setup.model is not AttitudeModel.QUATERNION:
             raise ValueError("scenario: simulation.attitude_model must be 'quaternion' for the environments")
         if cfg.imu and (setup.sensors is None or setup.sensors.imu is None):
@@ -134,6 +144,7 @@ class TaskCore:
         self.sim = BatchSimulator(setup, n, action=cfg.action, control_hz=cfg.agent_hz, parallel=parallel,
                                   sensors=cfg.imu, sensor_block=IMU_NOISE_BLOCK)
         self.n = n
+        self._parallel_outputs = parallel and n >= PARALLEL_OUTPUTS_MIN
         self.mode = self.sim.mode
         self.randomizer = Randomizer(self.base, cfg.randomize) if cfg.randomize else None
         nominal = setup.control.nominal if setup.control is not None else setup.plant
@@ -267,8 +278,9 @@ class TaskCore:
         Every step makes new arrays: :attr:`obs`, the three returned, and :attr:`info`
         (``position_error`` [m], ``time`` [s], ``status``); :attr:`n_done` counts the episodes
         that ended. Two compiled calls besides the physics: action scaling into the
-        simulator's held actions, and :func:`~quadsim.gym.kernels.step_outputs` (serial: a
-        second parallel region per step costs more than it saves when other work shares the cores).
+        simulator's held actions, and :func:`~quadsim.gym.kernels.step_outputs` (serial below
+        :data:`PARALLEL_OUTPUTS_MIN` vehicles: a second parallel region per step costs more than
+        it saves when other work shares the cores; in parallel from there).
         """
         n = self.n
         scale_actions(np.asarray(a).reshape(n, self.action_size), self._LO, self._MID, self._HI, self.P_T,
@@ -286,9 +298,13 @@ class TaskCore:
         self.truncated = truncated = np.empty(n, dtype=bool)
         info_err, info_time, info_status = np.empty(n), np.empty(n), np.empty(n, dtype=np.int64)
         self.info = {"position_error": info_err, "time": info_time, "status": info_status}
-        self.n_done = step_outputs(st.X, self.P_T, self.V_T, self.prev, self._quaternion, self._all, st.STEP, sim.dt,
-                                   st.STATUS, self._da2, self._limits, self._weights, self.steps, self.cfg.max_steps,
-                                   obs, self.err, reward, terminated, truncated, info_err, info_time, info_status)
+        args = (st.X, self.P_T, self.V_T, self.prev, self._quaternion, self._all, st.STEP, sim.dt, st.STATUS, self._da2,
+                self._limits, self._weights, self.steps, self.cfg.max_steps, obs, self.err, reward, terminated,
+                truncated, info_err, info_time, info_status)
+        if self._parallel_outputs:
+            self.n_done = step_outputs_parallel(*args, numba.get_num_threads())
+        else:
+            self.n_done = step_outputs(*args)
         if self.cfg.imu:
             self._imu_columns(obs)
         return reward, terminated, truncated

@@ -8,7 +8,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit
+from numba import njit, prange
 
 from quadsim.model.rotation import quat_from_euler, rot_from_quat
 from quadsim.model.state import I_P, I_Q, I_V, I_W_QUAT
@@ -163,6 +163,24 @@ def step_outputs(X: np.ndarray, P_T: np.ndarray, V_T: np.ndarray, A_prev: np.nda
         info_status[i] = status[i]
         if terminated[i] or truncated[i]:
             done += 1
+    return done
+
+
+@njit(cache=True, parallel=True, error_model="numpy")
+def step_outputs_parallel(X: np.ndarray, P_T: np.ndarray, V_T: np.ndarray, A_prev: np.ndarray, quaternion: bool,
+                          rows: np.ndarray, STEP: np.ndarray, dt: float, status: np.ndarray, da2: np.ndarray,
+                          limits: np.ndarray, weights: np.ndarray, steps: np.ndarray, max_steps: int, obs: np.ndarray,
+                          err: np.ndarray, reward: np.ndarray, terminated: np.ndarray, truncated: np.ndarray,
+                          info_err: np.ndarray, info_time: np.ndarray, info_status: np.ndarray,
+                          chunks: int) -> int:
+    """:func:`step_outputs` with ``rows`` split into ``chunks`` contiguous shares (one per thread,
+    ``prange``): the same numbers row by row, for the large vector envs."""
+    n = rows.shape[0]
+    done = 0
+    for c in prange(chunks):
+        share = rows[c * n // chunks:(c + 1) * n // chunks]
+        done += step_outputs(X, P_T, V_T, A_prev, quaternion, share, STEP, dt, status, da2, limits, weights, steps,
+                             max_steps, obs, err, reward, terminated, truncated, info_err, info_time, info_status)
     return done
 
 

@@ -19,11 +19,16 @@ from quadsim.sim.setup import Setup
 
 
 def scenario_setup(source: str | Path | dict[str, Any], overrides: tuple[str, ...] | list[str] = ()) -> Setup:
-    """The :class:`~quadsim.sim.setup.Setup` of a scenario source with ``key.path=value`` overrides
-    (``simulation.precision = "float32"`` is refused: the simulators compute in float64)."""
+    """The :class:`~quadsim.sim.setup.Setup` of a scenario source with ``key.path=value`` overrides.
+
+    ``simulation.precision = "float32"`` steps the papers' plant in float32 (:class:`BatchSimulator`);
+    with optional physics it is refused (ScenarioError on the key)."""
     scenario = load_scenario(source, list(overrides))
-    float64_only(scenario, "the simulators and environments compute in float64 (float32: quadsim.simulate_batch)")
-    return assemble(scenario)
+    setup = assemble(scenario)
+    if setup.effects.on:
+        float64_only(scenario, "the simulators step the plant with optional physics in float64 (float32: the "
+                               "papers' plant)")
+    return setup
 
 
 class Simulator(stepper.Simulator):

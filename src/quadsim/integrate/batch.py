@@ -83,12 +83,62 @@ def block_step(stages: int, model: int, h: float, x: np.ndarray, W: np.ndarray, 
                 i0: int, K: np.ndarray, xs: np.ndarray) -> None:
     """One step of a block (nx, nb) in place: :func:`~quadsim.integrate.rk.rk_stepper`'s step, then renormalize."""
     _rk_step_block(stages, (model, W, P, i0), 0.0, h, x, K, xs, x)
-    if model == QUAT_CODE:  # renormalize (spec section 3), as rotation.normalize_quat per vehicle
-        for j in range(x.shape[1]):
-            n = math.sqrt(x[I_Q, j] * x[I_Q, j] + x[I_Q + 1, j] * x[I_Q + 1, j] + x[I_Q + 2, j] * x[I_Q + 2, j]
-                          + x[I_Q + 3, j] * x[I_Q + 3, j])
-            for k in range(I_Q, I_Q + 4):
-                x[k, j] /= n
+    if model == QUAT_CODE:
+        normalize_quat_columns(x)
+
+
+@njit(inline="always", error_model="numpy")
+def normalize_quat_columns(x: np.ndarray) -> None:
+    """Renormalize the quaternion of every vehicle column of ``x`` (nx, nb) in place (spec section 3):
+    the arithmetic of :func:`quadsim.model.rotation.normalize_quat` per vehicle, vectorised across them."""
+    for j in range(x.shape[1]):
+        n = math.sqrt(x[I_Q, j] * x[I_Q, j] + x[I_Q + 1, j] * x[I_Q + 1, j] + x[I_Q + 2, j] * x[I_Q + 2, j]
+                      + x[I_Q + 3, j] * x[I_Q + 3, j])
+        for k in range(I_Q, I_Q + 4):
+            x[k, j] /= n
+
+
+@njit(inline="always", error_model="numpy")
+def broken_columns(model: int, x: np.ndarray, alive: np.ndarray, sums: np.ndarray, broken: np.ndarray) -> bool:
+    """Flag (``broken[j]``) every vehicle column of ``x`` (nx, nb) that
+    :func:`quadsim.integrate.fixed.state_check` would not pass (a non-finite component; an Euler
+    state at the pitch singularity); returns whether an ``alive`` vehicle is flagged
+    (:func:`column_status` then gives its code).
+
+    Vectorised across the block: a finite sum of a column's components (``sums``, scratch (nb,))
+    means every component is finite, so only a block with a non-finite sum (or an Euler state past
+    the bound) runs the per-component test, which decides."""
+    nx, nb = x.shape
+    for j in range(nb):
+        sums[j] = x[0, j]
+    for c in range(1, nx):
+        for j in range(nb):
+            sums[j] += x[c, j]
+    flagged = False
+    for j in range(nb):  # branch-free
+        flagged |= alive[j] & ~(abs(sums[j]) < math.inf)
+    if model != QUAT_CODE:
+        for j in range(nb):
+            flagged |= alive[j] & (math.cos(x[I_PITCH, j]) < EULER_COS_PITCH_MIN)
+    if not flagged:
+        return False
+    any_alive = False
+    for j in range(nb):
+        broken[j] = column_status(model, x, j) != _COMPLETED
+        any_alive |= alive[j] & broken[j]
+    return any_alive
+
+
+@njit(error_model="numpy")
+def column_status(model: int, x: np.ndarray, j: int) -> int:
+    """The :class:`~quadsim.integrate.status.RunStatus` code of vehicle column ``j`` of ``x``, as
+    :func:`quadsim.integrate.fixed.state_check` gives it for that state (non-finite first)."""
+    for c in range(x.shape[0]):
+        if not math.isfinite(x[c, j]):
+            return _DIVERGED
+    if model != QUAT_CODE and math.cos(x[I_PITCH, j]) < EULER_COS_PITCH_MIN:
+        return _SINGULAR
+    return _COMPLETED
 
 
 @njit(**_FLAGS)

@@ -22,7 +22,7 @@ DEFAULT_PRECISION = "float64"
 
 
 def cast_like(value, like):
-    """``value`` as the float type of ``like`` (a float or an array of floats).
+    """``value`` (a float or an array of floats) as the float type of ``like`` (a float or an array of floats).
 
     Python form (NumPy scalars); the compiled form is the overload below, the identity when
     ``like`` is float64 and a conversion folded at compile time for a literal ``value``.
@@ -34,5 +34,7 @@ def cast_like(value, like):
 def _cast_like(value, like):
     kind = like.dtype if isinstance(like, types.Array) else like
     if kind == types.float32:
+        if isinstance(value, types.Array):  # one value per vehicle (the stepper's per-vehicle step lengths)
+            return lambda value, like: value.astype(np.float32)
         return lambda value, like: np.float32(value)
     return lambda value, like: value  # float64 (and anything else): unchanged

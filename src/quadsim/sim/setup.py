@@ -18,6 +18,7 @@ from quadsim.model.effects import Effects
 from quadsim.model.frames import Frame
 from quadsim.model.inputs import RotorCommand
 from quadsim.model.params import VehicleParams
+from quadsim.model.precision import DEFAULT_PRECISION
 from quadsim.model.state import AttitudeModel
 from quadsim.traj import Reference
 
@@ -113,6 +114,7 @@ class Setup:
     integrator: str
     rtol: float
     atol: float
+    precision: str = DEFAULT_PRECISION  # simulation.precision: the float type of the kernels that offer float32
     command: RotorCommand | None = None
     control: ControlSetup | None = None
     sensors: SensorSetup | None = None

@@ -17,11 +17,19 @@ vectorised across the vehicles of the block, under each vehicle's held body wren
 length :math:`h = (k+1)\,dt - k\,dt` (:func:`_stage_state_columns`, :func:`_rk4_update_columns`:
 the elementwise stage sums with one step length per column; a block whose vehicles share the
 step takes the scalar one), and after the step the state is
-finished per vehicle by :func:`quadsim.integrate.fixed.finish_step` (renormalise, check), so
-every vehicle gets, to the bit, the numbers of :func:`quadsim.sim.closedloop.held_step` (one
-vehicle, 1-D state): the same operations on the same values. **The plant with the optional
-effects** runs one vehicle at a time through :func:`~quadsim.sim.closedloop.effects_held_step`.
-The simulator never restates the equations of motion.
+finished as :func:`quadsim.integrate.fixed.finish_step` finishes it (renormalise, check), across
+the block (:func:`~quadsim.integrate.batch.normalize_quat_columns`,
+:func:`~quadsim.integrate.batch.broken_columns`), so every vehicle gets, to the bit, the numbers
+of :func:`quadsim.sim.closedloop.held_step` (one vehicle, 1-D state): the same operations on the
+same values. **The plant with the optional effects** runs one vehicle at a time through
+:func:`~quadsim.sim.closedloop.effects_held_step`. The simulator never restates the equations of
+motion.
+
+**Precision**: the papers' plant steps in float64, or in float32 with ``simulation.precision =
+"float32"`` (the float32 batch's kernels, :mod:`quadsim.model.precision`: twice the vehicles per
+SIMD register). The block's states, stage derivatives, parameters and held wrench are float32;
+the state between calls (:class:`StepState` ``X``), the times and the inner loops stay float64, so
+each step starts from the float32 state the last one ended with. The plant with effects is float64.
 
 **Actions** (:class:`ActionMode`, one row of 4 or N numbers per vehicle, NED/FRD, SI):
 
@@ -63,19 +71,20 @@ import numpy as np
 from numba import njit, prange, types
 from numba.extending import overload
 
-from quadsim.control._math import body_torque, clamp, quat_conj_mul
-from quadsim.control.allocation import AllocationInputs, allocate_scheme
+from quadsim.control._math import body_torque3, clamp, quat_conj_product
+from quadsim.control.allocation import AllocationInputs, allocate_scheme, allocate_scheme_inline
 from quadsim.control.geometric import GE_KR, GE_KW, geometric_step
 from quadsim.control.layout import CS_SAT, G_J, G_TMAX, G_TMIN
-from quadsim.integrate.batch import BLOCK, _rk_step_block
-from quadsim.integrate.fixed import finish_step
+from quadsim.inline import inlined
+from quadsim.integrate.batch import BLOCK, _rk_step_block, broken_columns, column_status, normalize_quat_columns
 from quadsim.integrate.rk import rk4_update, stage_state
 from quadsim.integrate.status import RunStatus
 from quadsim.model.dynamics import EffectsWork, body_wrench
 from quadsim.model.inputs import InputKind
 from quadsim.model.plant import Command, EffectsPlant, Plant, Rotors
+from quadsim.model.precision import cast_like
 from quadsim.model.rotation import quat_from_euler
-from quadsim.model.state import NX_QUAT
+from quadsim.model.state import NX_QUAT, QUAT_CODE
 from quadsim.sim.closedloop import effects_held_step, measured_state
 from quadsim.traj.flat import NREF, REF_POS, REF_VEL, REF_YAW
 
@@ -153,6 +162,26 @@ def scratch(n: int, nx: int, n_rot: int, pv_size: int, log_steps: int = 0) -> Sc
                    np.zeros((n, log_steps, nx)), np.zeros((n, log_steps, n_rot)))
 
 
+def block_parameters(PV: np.ndarray, prec: np.ndarray) -> np.ndarray:
+    """The packed parameters ``PV`` (N, PV_SIZE) by block of :func:`plain_block`: (blocks, PV_SIZE,
+    :func:`block_size`) in the float type of ``prec``, block ``b``'s vehicles in its columns (those
+    past the last vehicle zero). Kept by the simulator, so that a step gathers no parameters."""
+    size = block_size(prec)
+    n, npv = PV.shape
+    PB = np.zeros(((n + size - 1) // size, npv, size), dtype=prec.dtype)
+    for b in range(PB.shape[0]):
+        rows = PV[b * size:(b + 1) * size]
+        PB[b, :, :rows.shape[0]] = rows.T
+    return PB
+
+
+@njit(cache=True, inline="always")
+def block_size(prec: np.ndarray) -> int:
+    """Vehicles per block of the papers' plant: :data:`~quadsim.integrate.batch.BLOCK` float64
+    vehicles, the same bytes in float32 (twice the vehicles), as the open-loop batch."""
+    return BLOCK * 8 // prec.itemsize
+
+
 @njit(cache=True, error_model="numpy")
 def log_substep(LX: np.ndarray, LW: np.ndarray, i: int, s: int, x: np.ndarray, w2: np.ndarray) -> None:
     """Sub-step ``s`` of vehicle ``i`` into the log (:class:`Scratch` ``LX``, ``LW``; the callers
@@ -163,51 +192,74 @@ def log_substep(LX: np.ndarray, LW: np.ndarray, i: int, s: int, x: np.ndarray, w
         LW[i, s, c] = w2[c]
 
 
+@njit(cache=True, inline="always", error_model="numpy")
+def held_speed_sq(mode: int, a: float, k_F: float, w2_min: float, w2_max: float) -> float:
+    """The squared rotor speed [(rad/s)^2] of one rotor's rotor-speed [rad/s] or rotor-thrust [N]
+    action ``a`` (thrust coefficient ``k_F``), inside the limits ``[w2_min, w2_max]``."""
+    if mode == _THRUST:
+        v = a / k_F
+    else:
+        s = max(a, 0.0)
+        v = s * s
+    return min(max(v, w2_min), w2_max)
+
+
 @njit(cache=True, error_model="numpy")
 def rotor_command(mode: int, a: np.ndarray, k_F: np.ndarray, alloc, w2: np.ndarray) -> None:
-    """Squared rotor speeds of a rotor-speed [rad/s] or rotor-thrust [N] action, inside the limits."""
+    """Squared rotor speeds of a rotor-speed [rad/s] or rotor-thrust [N] action, inside the limits
+    (:func:`held_speed_sq` per rotor)."""
     for k in range(w2.shape[0]):
-        if mode == _THRUST:
-            v = a[k] / k_F[k]
-        else:
-            s = max(a[k], 0.0)
-            v = s * s
-        w2[k] = min(max(v, alloc.w2_min[k]), alloc.w2_max[k])
+        w2[k] = held_speed_sq(mode, a[k], k_F[k], alloc.w2_min[k], alloc.w2_max[k])
 
 
-@njit(cache=True, error_model="numpy")
-def inner_loop(mode: int, model: int, t: float, x: np.ndarray, a: np.ndarray, ctl, cs: np.ndarray,
-               xm: np.ndarray, r: np.ndarray, wrench: np.ndarray, q: np.ndarray, alpha: np.ndarray,
-               w2: np.ndarray) -> None:
-    """One inner-loop update of a closed-loop action mode (module docstring) into ``w2``
-    (``xm``, ``r``, ``wrench``, ``q``, ``alpha`` scratch rows of :class:`Scratch`)."""
-    g = ctl.gains
-    measured_state(model, x, xm)
-    w = xm[10:13]
-    if mode == _CTBR or mode == _ATT:
-        if mode == _CTBR:
-            for k in range(3):
-                alpha[k] = -g[GE_KW.start + k] * (w[k] - a[1 + k])
-        else:
-            quat_from_euler(a[1:4], q[0])
-            quat_conj_mul(q[0], xm[6:10], q[1])
-            sgn = 1.0 if q[1, 0] >= 0.0 else -1.0
-            for k in range(3):
-                alpha[k] = -g[GE_KR.start + k] * 2.0 * sgn * q[1, 1 + k] - g[GE_KW.start + k] * w[k]
-        wrench[0] = clamp(a[0], g[G_TMIN], g[G_TMAX])
-        body_torque(g[G_J], alpha, w, wrench)
-    else:
-        for k in range(r.shape[0]):
-            r[k] = 0.0
-        for k in range(3):
-            if mode == _VEL:
-                r[REF_POS.start + k] = xm[k]
-                r[REF_VEL.start + k] = a[k]
+def _inner_loop(measured, euler_to_quat, allocate):
+    """:func:`inner_loop` over the given state conversion, Euler-to-quaternion and allocation
+    (compiled functions, or the inlined twins of the block loop)."""
+
+    def inner_loop(mode: int, model: int, t: float, x: np.ndarray, a: np.ndarray, ctl, cs: np.ndarray,
+                   xm: np.ndarray, r: np.ndarray, wrench: np.ndarray, q: np.ndarray, alpha: np.ndarray,
+                   w2: np.ndarray) -> None:
+        """One inner-loop update of a closed-loop action mode (module docstring) into ``w2``
+        (``xm``, ``r``, ``wrench``, ``q``, ``alpha`` scratch rows of :class:`Scratch`)."""
+        g = ctl.gains
+        measured(model, x, xm)
+        w0, w1, w2_ = xm[10], xm[11], xm[12]
+        if mode == _CTBR or mode == _ATT:
+            if mode == _CTBR:
+                alpha[0] = -g[GE_KW.start] * (w0 - a[1])
+                alpha[1] = -g[GE_KW.start + 1] * (w1 - a[2])
+                alpha[2] = -g[GE_KW.start + 2] * (w2_ - a[3])
             else:
-                r[REF_POS.start + k] = a[k]
-        r[REF_YAW] = a[3]
-        geometric_step(t, xm, r, g, cs, wrench)
-    cs[CS_SAT] = float(allocate_scheme(ctl.alloc, wrench, w2))
+                euler_to_quat(a[1:4], q[0])
+                q[1, 0], q[1, 1], q[1, 2], q[1, 3] = quat_conj_product(q[0, 0], q[0, 1], q[0, 2], q[0, 3],
+                                                                       xm[6], xm[7], xm[8], xm[9])
+                sgn = 1.0 if q[1, 0] >= 0.0 else -1.0
+                alpha[0] = -g[GE_KR.start] * 2.0 * sgn * q[1, 1] - g[GE_KW.start] * w0
+                alpha[1] = -g[GE_KR.start + 1] * 2.0 * sgn * q[1, 2] - g[GE_KW.start + 1] * w1
+                alpha[2] = -g[GE_KR.start + 2] * 2.0 * sgn * q[1, 3] - g[GE_KW.start + 2] * w2_
+            wrench[0] = clamp(a[0], g[G_TMIN], g[G_TMAX])
+            wrench[1], wrench[2], wrench[3] = body_torque3(g, G_J.start, alpha[0], alpha[1], alpha[2], w0, w1, w2_)
+        else:
+            for k in range(r.shape[0]):
+                r[k] = 0.0
+            for k in range(3):
+                if mode == _VEL:
+                    r[REF_POS.start + k] = xm[k]
+                    r[REF_VEL.start + k] = a[k]
+                else:
+                    r[REF_POS.start + k] = a[k]
+            r[REF_YAW] = a[3]
+            geometric_step(t, xm, r, g, cs, wrench)
+        cs[CS_SAT] = float(allocate(ctl.alloc, wrench, w2))
+
+    return inner_loop
+
+
+#: One inner-loop update (per vehicle, the plant with effects).
+inner_loop = njit(cache=True, error_model="numpy")(_inner_loop(measured_state, quat_from_euler, allocate_scheme))
+#: The same, inlined with its state conversion and allocation into the block loop of the papers' plant
+#: (:mod:`quadsim.inline`; the velocity and position modes' geometric controller stays a call).
+_inner_loop_inline = inlined(_inner_loop(inlined(measured_state), inlined(quat_from_euler), allocate_scheme_inline))
 
 
 def vehicle_advance(plant_step):
@@ -247,6 +299,7 @@ def vehicle_advance(plant_step):
 advance_effects = vehicle_advance(effects_held_step)
 
 
+
 # ---------------------------------------------------------------------------------------------
 # The papers' plant, structure-of-arrays (module docstring)
 
@@ -269,41 +322,70 @@ def _rk4_update_columns(out, x, h6, K):
     """:func:`quadsim.integrate.rk.rk4_update` with one ``h/6`` per vehicle column (``h6`` (nb,))."""
     if isinstance(h6, types.Array) and out.ndim == 2:
         def impl(out, x, h6, K):
+            two = cast_like(2.0, x)
             for c in range(out.shape[0]):
                 for j in range(out.shape[1]):
-                    out[c, j] = x[c, j] + h6[j] * (K[0, c, j] + 2.0 * K[1, c, j] + 2.0 * K[2, c, j] + K[3, c, j])
+                    out[c, j] = x[c, j] + h6[j] * (K[0, c, j] + two * K[1, c, j] + two * K[2, c, j] + K[3, c, j])
         return impl
     return None
 
 
-@njit(cache=True, error_model="numpy")
-def plain_block(b: int, model: int, PV: np.ndarray, MIX: np.ndarray, k_F: np.ndarray, gains: np.ndarray,
-                scheme: int, P_alloc: np.ndarray, w2_min: np.ndarray, w2_max: np.ndarray, mode: int, stages: int,
-                dt: float, n_sub: int, inner_every: int, A: np.ndarray, X: np.ndarray, STEP: np.ndarray,
-                CS: np.ndarray, W2: np.ndarray, STATUS: np.ndarray, XM: np.ndarray, R: np.ndarray, WR: np.ndarray,
-                Q: np.ndarray, ALPHA: np.ndarray, LX: np.ndarray, LW: np.ndarray) -> None:
-    """One control period of block ``b`` (vehicles ``b BLOCK`` ..) of the papers' plant (module docstring).
+@njit(inline="always", error_model="numpy")
+def _wrench_column(Wb: np.ndarray, j: int, MIX: np.ndarray, W2: np.ndarray, i: int) -> None:
+    """``Wb[:, j]`` = vehicle ``i``'s body wrench :math:`M\\,\\omega^2` of its held squared rotor
+    speeds ``W2[i]``: the sums of :func:`quadsim.model.dynamics.body_wrench` (the same order),
+    read in place (no views)."""
+    for c in range(4):
+        s = 0.0
+        for k in range(W2.shape[1]):
+            s += MIX[i, c, k] * W2[i, k]
+        Wb[c, j] = s
 
-    Arguments: the fields of :class:`StepPlants` (``PV``, ``MIX``, ``k_F``), of :class:`StepControl`
+
+@njit(cache=True, error_model="numpy")
+def plain_block(b: int, prec: np.ndarray, model: int, PB: np.ndarray, MIX: np.ndarray, k_F: np.ndarray,
+                gains: np.ndarray, scheme: int, P_alloc: np.ndarray, w2_min: np.ndarray, w2_max: np.ndarray, mode: int,
+                stages: int, dt: float, n_sub: int, inner_every: int, A: np.ndarray, X: np.ndarray, STEP: np.ndarray,
+                CS: np.ndarray, W2: np.ndarray, STATUS: np.ndarray, LX: np.ndarray, LW: np.ndarray) -> None:
+    """One control period of block ``b`` (vehicles ``b`` x :func:`block_size` ..) of the papers' plant
+    (module docstring), its physics in the float type of ``prec`` (an empty array: float64, or
+    float32 for ``simulation.precision = "float32"``).
+
+    Arguments: the packed parameters by block (``PB``, :func:`block_parameters`), the fields of
+    :class:`StepPlants` ``MIX`` and ``k_F``, of :class:`StepControl`
     (``gains`` and the :class:`~quadsim.control.allocation.AllocationInputs` fields), the step
     settings of :func:`step_plain`, the actions ``A``, the fields of :class:`StepState` (updated)
-    and the inner loops' scratch rows and the sub-step log of :class:`Scratch`.
+    and the sub-step log of :class:`Scratch`.
+
+    The block works in its own buffers: its vehicles' states, parameters and wrenches as (component,
+    vehicle) arrays, the controller's gains and allocation, and for the inner loops one vehicle's
+    rows at a time (action, state, controller state, rotor command), run as an inlined twin
+    (:mod:`quadsim.inline`); the rotor modes read the shared arrays element by element. A view of
+    a shared stacked array, or a call taking one, would cost reference-count updates that the
+    threads share (measured: a fifth of a float32 step's time for the parameters' view alone).
     """
     n, nx = X.shape
-    i0 = b * BLOCK
-    nb = min(BLOCK, n - i0)
-    npv = PV.shape[1]
-    ctl = StepControl(gains, AllocationInputs(scheme, P_alloc, w2_min, w2_max))
-    x = np.empty((nx, nb))  # (component, vehicle), as quadsim.integrate.batch
-    xn = np.empty((nx, nb))
-    xs = np.empty((nx, nb))
-    K = np.empty((4, nx, nb))
-    Pb = np.empty((npv, nb))
-    Wb = np.zeros((4, nb))  # held body wrench (T, tau_B) per vehicle [N, N m]
+    size = block_size(prec)
+    i0 = b * size
+    nb = min(size, n - i0)
+    n_rot = W2.shape[1]
+    w2_lo, w2_hi = w2_min.copy(), w2_max.copy()
+    ctl = StepControl(gains.copy(), AllocationInputs(scheme, P_alloc.copy(), w2_lo, w2_hi))
+    x = np.empty((nx, nb), prec.dtype)  # (component, vehicle), as quadsim.integrate.batch
+    xn = np.empty((nx, nb), prec.dtype)
+    xs = np.empty((nx, nb), prec.dtype)
+    K = np.empty((4, nx, nb), prec.dtype)
+    Pb = PB[b].copy()  # (PV_SIZE, block): the block's columns in the physics' float type, its own copy
+    Wb = np.zeros((4, nb), prec.dtype)  # held body wrench (T, tau_B) per vehicle [N, N m]
     T = np.empty(nb)  # time of the step [s]
     H = np.empty(nb)  # step length [s]
-    wrench = np.empty(4)
     alive = np.empty(nb, dtype=np.bool_)
+    broken = np.empty(nb, dtype=np.bool_)
+    sums = np.empty(nb, prec.dtype)
+    # one vehicle's rows for the inner loops: action, rotor command, state, controller state, scratch
+    a1, w2 = np.empty(A.shape[1]), np.empty(n_rot)
+    x1, cs1, xm, r = np.empty(nx), np.empty(CS.shape[1]), np.empty(NX_QUAT), np.zeros(NREF)
+    wr1, q1, alpha = np.empty(4), np.empty((2, 4)), np.empty(3)
     closed = mode >= _CTBR
     logging = LX.shape[1] > 0
     for j in range(nb):
@@ -311,74 +393,102 @@ def plain_block(b: int, model: int, PV: np.ndarray, MIX: np.ndarray, k_F: np.nda
         alive[j] = STATUS[i] == _COMPLETED
         for c in range(nx):
             x[c, j] = X[i, c]
-        for c in range(npv):
-            Pb[c, j] = PV[i, c]
         if alive[j] and not closed:
-            rotor_command(mode, A[i], k_F[i], ctl.alloc, W2[i])
-            body_wrench(W2[i], MIX[i], wrench)
-            for c in range(4):
-                Wb[c, j] = wrench[c]
+            for k in range(n_rot):
+                W2[i, k] = held_speed_sq(mode, A[i, k], k_F[i, k], w2_lo[k], w2_hi[k])
+            _wrench_column(Wb, j, MIX, W2, i)
+    k0 = STEP[i0]
+    synced = True  # the block's vehicles are at the same step (no resets in between): one time, one step length
+    for j in range(1, nb):
+        synced &= STEP[i0 + j] == k0
     for s in range(n_sub):
-        for j in range(nb):
-            i = i0 + j
-            k = STEP[i]
-            t = k * dt
-            T[j] = t
-            H[j] = (k + 1) * dt - t  # the step of the grid 0, dt, 2 dt, ... (quadsim.assemble.plant.time_grid)
-            if closed and alive[j] and s % inner_every == 0:
-                inner_loop(mode, model, t, x[:, j], A[i], ctl, CS[i], XM[i], R[i], WR[i], Q[i], ALPHA[i], W2[i])
-                body_wrench(W2[i], MIX[i], wrench)
-                for c in range(4):
-                    Wb[c, j] = wrench[c]
-            if logging and alive[j]:
-                log_substep(LX, LW, i, s, x[:, j], W2[i])
-        uniform = True  # one step length for the whole block (no resets in between): the scalar step
-        for j in range(1, nb):
-            uniform = uniform and H[j] == H[0]
-        if uniform:
-            _rk_step_block(stages, (model, Wb, Pb, 0), T[0], H[0], x, K, xs, xn)
-        else:
-            _rk_step_block(stages, (model, Wb, Pb, 0), T, H, x, K, xs, xn)
-        for j in range(nb):
-            if alive[j]:
-                status = finish_step(model, xn[:, j])
-                if status != _COMPLETED:
-                    STATUS[i0 + j] = status
-                    alive[j] = False
-                else:
-                    STEP[i0 + j] += 1
-        for c in range(nx):
+        if synced:  # the living vehicles' step is k0 + s (a vehicle that stopped keeps its own)
+            t_s = (k0 + s) * dt
+            h_s = (k0 + s + 1) * dt - t_s  # the step of the grid 0, dt, 2 dt, ... (quadsim.assemble.plant.time_grid)
             for j in range(nb):
-                if alive[j]:
-                    x[c, j] = xn[c, j]
+                T[j] = t_s
+        else:
+            for j in range(nb):  # apart from the per-vehicle work below, so that it vectorises
+                k = STEP[i0 + j]
+                T[j] = k * dt
+                H[j] = (k + 1) * dt - T[j]
+        update = closed and s % inner_every == 0
+        if update or logging:
+            for j in range(nb):
+                i = i0 + j
+                if update and alive[j]:
+                    for k in range(a1.shape[0]):
+                        a1[k] = A[i, k]
+                    for c in range(nx):
+                        x1[c] = x[c, j]
+                    for c in range(cs1.shape[0]):
+                        cs1[c] = CS[i, c]
+                    _inner_loop_inline(mode, model, T[j], x1, a1, ctl, cs1, xm, r, wr1, q1, alpha, w2)
+                    for c in range(cs1.shape[0]):
+                        CS[i, c] = cs1[c]
+                    for k in range(n_rot):
+                        W2[i, k] = w2[k]
+                    _wrench_column(Wb, j, MIX, W2, i)
+                if logging and alive[j]:
+                    log_substep(LX, LW, i, s, x[:, j], W2[i])
+        if synced:
+            _rk_step_block(stages, (model, Wb, Pb, 0), t_s, h_s, x, K, xs, xn)
+        else:
+            uniform = True  # one step length all the same (the columns' arithmetic is the scalar one's)
+            for j in range(1, nb):
+                uniform &= H[j] == H[0]
+            if uniform:
+                _rk_step_block(stages, (model, Wb, Pb, 0), T[0], H[0], x, K, xs, xn)
+            else:
+                _rk_step_block(stages, (model, Wb, Pb, 0), T, H, x, K, xs, xn)
+        # finish the step (quadsim.integrate.fixed.finish_step: renormalise, check), vectorised
+        if model == QUAT_CODE:
+            normalize_quat_columns(xn)
+        if broken_columns(model, xn, alive, sums, broken):
+            for j in range(nb):
+                if alive[j] and broken[j]:
+                    STATUS[i0 + j] = column_status(model, xn, j)
+                    alive[j] = False
+        n_alive = 0
+        for j in range(nb):
+            STEP[i0 + j] += alive[j]
+            n_alive += alive[j]
+        if n_alive == nb:  # the common case: every vehicle took the step
+            x, xn = xn, x
+        else:
+            for c in range(nx):
+                for j in range(nb):
+                    if alive[j]:
+                        x[c, j] = xn[c, j]
     for j in range(nb):
         for c in range(nx):
             X[i0 + j, c] = x[c, j]
 
 
 @njit(cache=True, error_model="numpy")
-def step_plain(model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub, inner_every,
-               A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA, LX, LW) -> None:
+def step_plain(prec, model, PB, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
+               inner_every, A, X, STEP, CS, W2, STATUS, LX, LW) -> None:
     """One control period of every vehicle, the papers' plant, one block after the other.
 
-    Flat arguments (a compiled call unpacks arrays far faster than named tuples of them): the
-    AttitudeModel code ``model``, then as :func:`plain_block`; ``mode`` :class:`ActionMode` code,
+    Flat arguments (a compiled call unpacks arrays far faster than named tuples of them): ``prec``
+    an empty array of the physics' float type, the AttitudeModel code ``model``, then as
+    :func:`plain_block`; ``mode`` :class:`ActionMode` code,
     ``stages`` :func:`~quadsim.integrate.rk.kernel_stages`, ``dt`` the physics step [s], ``n_sub``
     physics steps per call, ``inner_every`` physics steps per inner-loop update, ``A`` (N, 4 or
     n_rot) actions.
     """
-    for b in range((X.shape[0] + BLOCK - 1) // BLOCK):
-        plain_block(b, model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
-                    inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA, LX, LW)
+    for b in range((X.shape[0] + block_size(prec) - 1) // block_size(prec)):
+        plain_block(b, prec, model, PB, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
+                    inner_every, A, X, STEP, CS, W2, STATUS, LX, LW)
 
 
 @njit(cache=True, parallel=True, error_model="numpy")
-def step_plain_batch(model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
-                     inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA, LX, LW) -> None:
+def step_plain_batch(prec, model, PB, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
+                     inner_every, A, X, STEP, CS, W2, STATUS, LX, LW) -> None:
     """:func:`step_plain` with the blocks in parallel (``prange``)."""
-    for b in prange((X.shape[0] + BLOCK - 1) // BLOCK):
-        plain_block(b, model, PV, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
-                    inner_every, A, X, STEP, CS, W2, STATUS, XM, R, WR, Q, ALPHA, LX, LW)
+    for b in prange((X.shape[0] + block_size(prec) - 1) // block_size(prec)):
+        plain_block(b, prec, model, PB, MIX, k_F, gains, scheme, P_alloc, w2_min, w2_max, mode, stages, dt, n_sub,
+                    inner_every, A, X, STEP, CS, W2, STATUS, LX, LW)
 
 
 @njit(cache=True)

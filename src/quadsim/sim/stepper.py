@@ -44,13 +44,14 @@ from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.model.effects import EP_W_MAX, EP_W_MIN
 from quadsim.model.frames import Frame
 from quadsim.model.plant import rotor_inputs
+from quadsim.model.precision import DEFAULT_PRECISION, PRECISIONS
 from quadsim.model.params import PV_SIZE, VehicleParams
 from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.result import SensorTable, column_names
 from quadsim.sim.setup import Setup
-from quadsim.sim.step_kernels import (ActionMode, StepControl, StepPlants, StepState, reset_rows, scratch,
-                                      step_effects, step_effects_batch, step_plain, step_plain_batch)
+from quadsim.sim.step_kernels import (ActionMode, StepControl, StepPlants, StepState, block_parameters, reset_rows,
+                                      scratch, step_effects, step_effects_batch, step_plain, step_plain_batch)
 from quadsim.sim.step_sensors import SensorReadout
 
 #: Rotor-speed ceiling of a setup that names none (open loop without motor limits): this multiple
@@ -115,7 +116,11 @@ class BatchSimulator:
     Parameters
     ----------
     setup : Setup
-        From :func:`quadsim.assemble.assemble` (fixed-step integrator).
+        From :func:`quadsim.assemble.assemble` (fixed-step integrator). Its ``precision``
+        (``simulation.precision``) is the float type of the papers' plant's physics: ``"float32"``
+        computes each step in float32 (:mod:`quadsim.sim.step_kernels`, "Precision"; the state
+        :attr:`X` stays a float64 array holding float32 values); the plant with optional physics
+        refuses it (ValueError).
     n : int
         Number of vehicles.
     action : str or ActionMode
@@ -164,6 +169,13 @@ class BatchSimulator:
         self.n_rotors = setup.plant.rotors.n
         self.motor_states = setup.effects.motor_states
         self.effects_on = setup.effects.on
+        if setup.precision not in PRECISIONS:
+            raise ValueError(f"simulation.precision: unknown '{setup.precision}' (choose one of {', '.join(PRECISIONS)})")
+        if setup.precision != DEFAULT_PRECISION and self.effects_on:
+            raise ValueError(f"simulation.precision: \"{setup.precision}\" steps the papers' plant only; the plant with "
+                             f"optional physics (motors, drag, wind, faults, ground) steps in float64")
+        self.precision = setup.precision
+        self._prec = np.empty(0, PRECISIONS[setup.precision])  # the physics' float type (step_kernels.plain_block)
         self.omega_min, self.omega_max = speed_limits(setup)
         c = setup.control
         nominal = c.nominal if c is not None else setup.plant
@@ -175,6 +187,7 @@ class BatchSimulator:
         self.state_columns = state_columns(self.model, self.n_rotors, self.motor_states)
         nx = len(setup.x0)
         self._plants = self._stack(list(params) if params is not None else [setup.plant] * self.n)
+        self._PB = block_parameters(self._plants.PV, self._prec)  # the papers' plant's parameters by block
         self._fx = setup.effects.arrays()
         self._st = StepState(np.empty((self.n, nx)), np.zeros(self.n, dtype=np.int64), np.zeros((self.n, CS_SIZE)),
                              np.zeros((self.n, self.n_rotors)), np.zeros(self.n, dtype=np.int64))
@@ -196,9 +209,8 @@ class BatchSimulator:
             return (step_effects_batch if self._parallel else step_effects), (pl, self._fx, *common)
         a = ctl.alloc
         return (step_plain_batch if self._parallel else step_plain), (
-            pl.model, pl.PV, pl.MIX, pl.k_F, ctl.gains, a.scheme, a.P, a.w2_min, a.w2_max, int(self.mode), self.stages,
-            self.dt, self.n_sub, self.inner_every, self._A, st.X, st.STEP, st.CS, st.W2, st.STATUS, sc.XM, sc.R, sc.WR,
-            sc.Q, sc.ALPHA, sc.LX, sc.LW)
+            self._prec, pl.model, self._PB, pl.MIX, pl.k_F, ctl.gains, a.scheme, a.P, a.w2_min, a.w2_max, int(self.mode), self.stages,
+            self.dt, self.n_sub, self.inner_every, self._A, st.X, st.STEP, st.CS, st.W2, st.STATUS, sc.LX, sc.LW)
 
     def _stack(self, params: list[VehicleParams]) -> StepPlants:
         if len(params) != self.n:
@@ -220,6 +232,8 @@ class BatchSimulator:
             raise ValueError(f"params: {params.rotors.n} rotors, the setup has {self.n_rotors}")
         pl, r = self._plants, params.rotors
         pl.PV[i] = params.pvec
+        size = self._PB.shape[2]
+        self._PB[i // size, :, i % size] = params.pvec
         pl.MIX[i] = r.mixer
         pl.k_F[i] = r.k_F
         pl.spin[i] = r.spin
