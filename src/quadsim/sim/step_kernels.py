@@ -79,7 +79,7 @@ from quadsim.inline import inlined
 from quadsim.integrate.batch import BLOCK, _rk_step_block, broken_columns, column_status, normalize_quat_columns
 from quadsim.integrate.rk import rk4_update, stage_state
 from quadsim.integrate.status import RunStatus
-from quadsim.model.dynamics import EffectsWork, body_wrench
+from quadsim.model.dynamics import EffectsWork
 from quadsim.model.inputs import InputKind
 from quadsim.model.plant import Command, EffectsPlant, Plant, Rotors
 from quadsim.model.precision import cast_like
@@ -362,7 +362,8 @@ def plain_block(b: int, prec: np.ndarray, model: int, PB: np.ndarray, MIX: np.nd
     rows at a time (action, state, controller state, rotor command), run as an inlined twin
     (:mod:`quadsim.inline`); the rotor modes read the shared arrays element by element. A view of
     a shared stacked array, or a call taking one, would cost reference-count updates that the
-    threads share (measured: a fifth of a float32 step's time for the parameters' view alone).
+    threads share (measured, float32 rotor speeds: 21 % of the step in reference counts while the
+    block's parameters were a view of the shared array, 10 % with the block's own copy).
     """
     n, nx = X.shape
     size = block_size(prec)

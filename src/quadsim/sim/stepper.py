@@ -43,9 +43,9 @@ from quadsim.integrate.status import RunStatus
 from quadsim.integrate.tableau import FIXED_STEP
 from quadsim.model.effects import EP_W_MAX, EP_W_MIN
 from quadsim.model.frames import Frame
+from quadsim.model.params import PV_SIZE, VehicleParams
 from quadsim.model.plant import rotor_inputs
 from quadsim.model.precision import DEFAULT_PRECISION, PRECISIONS
-from quadsim.model.params import PV_SIZE, VehicleParams
 from quadsim.model.state import AttitudeModel, state_size
 from quadsim.sim.columns import trajectory_table
 from quadsim.sim.result import SensorTable, column_names
