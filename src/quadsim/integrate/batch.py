@@ -51,6 +51,13 @@ _SINGULAR = int(RunStatus.SINGULAR)
 BLOCK = 64  # float64 vehicles per block: 64 x (13 states x 6 arrays + 30 rows of P, W) x 8 B = 54 KiB, inside L2
 
 
+@njit(cache=True, inline="always")
+def block_size(like: np.ndarray) -> int:
+    """Vehicles per block for states of the float type of ``like``: :data:`BLOCK` float64 vehicles,
+    the same bytes in float32 (128 vehicles)."""
+    return BLOCK * 8 // like.itemsize
+
+
 @njit(**_FLAGS)
 def _deriv_block(ctx, stage: int, t: float, xs: np.ndarray, out: np.ndarray) -> None:
     """Right-hand side of a block for :func:`~quadsim.integrate.rk.rk_stepper`, ``ctx = (model, W, P, i0)``:
@@ -228,7 +235,7 @@ def integrate_batch(stages: int, model: int, X: np.ndarray, W: np.ndarray, P: np
     """
     nx, n = X.shape
     n_steps = t_grid.shape[0] - 1
-    block = BLOCK * 8 // X.itemsize  # the same bytes per block: 64 float64 or 128 float32 vehicles
+    block = block_size(X)
     n_blocks = (n + block - 1) // block
     for b in prange(n_blocks):
         i0 = b * block

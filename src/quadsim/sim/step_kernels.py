@@ -76,7 +76,8 @@ from quadsim.control.allocation import AllocationInputs, allocate_scheme, alloca
 from quadsim.control.geometric import GE_KR, GE_KW, geometric_step
 from quadsim.control.layout import CS_SAT, G_J, G_TMAX, G_TMIN
 from quadsim.inline import inlined
-from quadsim.integrate.batch import BLOCK, _rk_step_block, broken_columns, column_status, normalize_quat_columns
+from quadsim.integrate.batch import (_rk_step_block, block_size, broken_columns, column_status,
+                                     normalize_quat_columns)
 from quadsim.integrate.rk import rk4_update, stage_state
 from quadsim.integrate.status import RunStatus
 from quadsim.model.dynamics import EffectsWork
@@ -173,13 +174,6 @@ def block_parameters(PV: np.ndarray, prec: np.ndarray) -> np.ndarray:
         rows = PV[b * size:(b + 1) * size]
         PB[b, :, :rows.shape[0]] = rows.T
     return PB
-
-
-@njit(cache=True, inline="always")
-def block_size(prec: np.ndarray) -> int:
-    """Vehicles per block of the papers' plant: :data:`~quadsim.integrate.batch.BLOCK` float64
-    vehicles, the same bytes in float32 (twice the vehicles), as the open-loop batch."""
-    return BLOCK * 8 // prec.itemsize
 
 
 @njit(cache=True, error_model="numpy")
